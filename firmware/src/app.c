@@ -34,7 +34,7 @@ void app_apply_config(struct app *a, uint8_t key)
         servo_attach(&a->servo, config_u16(c, SNP_CONFIG_KEY_PULSE_MIN_US), config_u16(c, SNP_CONFIG_KEY_PULSE_MAX_US));
         break;
     case SNP_CONFIG_KEY_VIBRATOR_PIN:
-        vibrator_stop(&a->vib, a->now_us);
+        vibrator_stop(&a->vib, a->now_ms);
         vibrator_init(&a->vib, (int8_t)c->v[SNP_CONFIG_KEY_VIBRATOR_PIN]);
         break;
     case SNP_CONFIG_KEY_STALE_SAMPLE_TIMEOUT_S:
@@ -66,7 +66,7 @@ void app_init(struct app *a)
                app_ms_to_us(config_u16(&a->cfg, SNP_CONFIG_KEY_STALE_SAMPLE_TIMEOUT_S)), a->now_us);
     app_apply_config(a, SNP_CONFIG_KEY_HX711_RATE_PIN);
     a->announce_due = 1;
-    a->hb_sent_us = a->now_us;
+    a->ms_base_us = a->now_us;
 
     /* Boot report: reset cause and config state become fault events (after the announce). */
     if (a->reset_flags & SNP_RESET_FLAGS_WATCHDOG) {
@@ -86,7 +86,7 @@ void app_init(struct app *a)
 void app_enter_safe_state(struct app *a)
 {
     a = OPAQUE(a); /* field access by displacement: see opaque.h (measured) */
-    vibrator_stop(&a->vib, a->now_us);
+    vibrator_stop(&a->vib, a->now_ms);
     gripper_stop(&a->grip, &a->cfg, &a->servo, a->now_us);
     a->grip.state = SNP_GRIPPER_STATE_FAULTED;
     a->safe = 1;
@@ -139,9 +139,9 @@ __attribute__((noinline)) static void scale_task(struct app *a)
 static void heartbeat_watch(struct app *a)
 {
     uint16_t timeout_ms = config_u16(&a->cfg, SNP_CONFIG_KEY_HEARTBEAT_TIMEOUT_S);
-    uint32_t quiet_us = app_since_us(a, &a->host_seen_us);
-    if (a->hb_armed && timeout_ms != 0u && quiet_us > app_ms_to_us(timeout_ms)) {
-        raise(a, SNP_FAULT_CODE_HEARTBEAT_LOSS, 1, (int32_t)(quiet_us / 1000u));
+    uint16_t quiet_ms = (uint16_t)(a->now_ms - a->host_seen_ms); /* timeout <= 60 s: no wrap before it */
+    if (a->hb_armed && timeout_ms != 0u && quiet_ms > timeout_ms) {
+        raise(a, SNP_FAULT_CODE_HEARTBEAT_LOSS, 1, quiet_ms);
     }
 }
 
@@ -173,6 +173,12 @@ void app_poll(struct app *a)
     hal_wdt_kick();
     uint32_t now_us = hal_micros(); /* a register copy: a->now_us would be reloaded after each call */
     a->now_us = now_us;
+    /* whole milliseconds since the last count: exact and wrap-safe (the us clock wraps at 2^32,
+     * which is no multiple of 1000) */
+    while (now_us - a->ms_base_us >= 1000u) {
+        a->ms_base_us += 1000u;
+        a->now_ms++;
+    }
     scale_task(a);
     gripper_task(OPAQUE(&a->grip), &a->cfg, &a->servo, now_us);
     if (a->grip.limit) {
@@ -180,7 +186,7 @@ void app_poll(struct app *a)
     } else {
         fault_resolve(&a->faults, SNP_FAULT_CODE_LIMIT_HIT);
     }
-    vibrator_task(&a->vib, now_us);
+    vibrator_task(&a->vib, a->now_ms);
     heartbeat_watch(a);
     if (fault_safe_state(&a->faults)) {
         if (!a->safe) {
@@ -197,5 +203,5 @@ void app_poll(struct app *a)
     rx_task(a);
     app_send_events(a);
     /* LED: steady on while faulted, 1 Hz blink otherwise. */
-    hal_led(a->safe || ((uint8_t)(now_us >> 16) & 0x08u)); /* bit 19: 1.05 s period */
+    hal_led(a->safe || ((uint8_t)(a->now_ms >> 8) & 0x02u)); /* bit 9: 1.024 s period */
 }

@@ -30,8 +30,10 @@ struct app {
     struct vibrator vib;
     struct servo servo;
     uint32_t now_us;
-    uint32_t host_seen_us;
-    uint32_t hb_sent_us;
+    uint32_t ms_base_us;   /* board time of the last whole millisecond counted into now_ms */
+    uint16_t now_ms;       /* 16-bit millisecond clock for timeouts (wrap-safe differences) */
+    uint16_t host_seen_ms;
+    uint16_t hb_sent_ms;
     uint8_t reset_flags;
     uint8_t config_status;  /* CONFIG_LOAD_* at boot */
     uint8_t announce_due;

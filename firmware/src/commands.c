@@ -80,7 +80,7 @@ static uint8_t cmd_spread(struct app *a, const snp_frame_t *f)
 static uint8_t cmd_stop(struct app *a, const snp_frame_t *f)
 {
     (void)f;
-    vibrator_stop(&a->vib, a->now_us);
+    vibrator_stop(&a->vib, a->now_ms);
     gripper_stop(&a->grip, &a->cfg, &a->servo, a->now_us);
     if (a->safe) {
         a->grip.state = SNP_GRIPPER_STATE_FAULTED;
@@ -189,7 +189,7 @@ static uint8_t cmd_vibrate(struct app *a, const snp_frame_t *f)
     if (a->safe) {
         return SNP_ERR_FAULTED;
     }
-    return vibrator_start(&a->vib, m.duty_pct, m.duration_s_x1000, a->now_us);
+    return vibrator_start(&a->vib, m.duty_pct, m.duration_s_x1000, a->now_ms);
 }
 
 static void send_config_value(struct app *a, uint8_t re_seq, uint8_t key)
@@ -348,7 +348,7 @@ void app_handle_frame(struct app *a, const snp_frame_t *f)
         link_send_nak(l, f->seq, SNP_ERR_NOT_SYNCED); /* after boot: identify first, nothing runs */
         return;
     }
-    a->host_seen_us = a->now_us;
+    a->host_seen_ms = a->now_ms;
     fault_resolve(&a->faults, SNP_FAULT_CODE_HEARTBEAT_LOSS);
     switch (v) {
     case SNP_SEQ_NEW: {

@@ -169,7 +169,7 @@ static uint8_t send_batch(struct app *a)
 static void send_heartbeat(struct app *a)
 {
     a = OPAQUE(a); /* field access by displacement: see opaque.h (measured) */
-    if (app_since_us(a, &a->hb_sent_us) < app_ms_to_us(config_u16(&a->cfg, SNP_CONFIG_KEY_HEARTBEAT_PERIOD_S))) {
+    if ((uint16_t)(a->now_ms - a->hb_sent_ms) < config_u16(&a->cfg, SNP_CONFIG_KEY_HEARTBEAT_PERIOD_S)) {
         return;
     }
     if (!link_begin(SNP_MSG_HEARTBEAT, SNP_MSG_HEARTBEAT_MIN_LEN)) {
@@ -181,7 +181,7 @@ static void send_heartbeat(struct app *a)
     link_u16(a->grip.pos);
     link_u8(a->scale.streaming);
     link_end();
-    a->hb_sent_us = a->now_us;
+    a->hb_sent_ms = a->now_ms;
 }
 
 void app_send_events(struct app *a)

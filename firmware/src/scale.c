@@ -103,9 +103,12 @@ uint8_t scale_abort(struct scale *s, uint8_t status)
     return s->op == SCALE_OP_NONE ? 0 : op_end(s, status);
 }
 
-static int32_t div_round(int32_t num, int32_t den)
+/* round(num / den), half away from zero, for |num| < 2^31, den <= 1000: one unsigned division */
+static int32_t div_round(int32_t num, uint16_t den)
 {
-    return num >= 0 ? (num + den / 2) / den : (num - den / 2) / den;
+    uint32_t mag = (uint32_t)(num < 0 ? -num : num);
+    int32_t q = (int32_t)((mag + den / 2u) / den);
+    return num < 0 ? -q : q;
 }
 
 /* round(num * 10^5 / den) for num < 2^24, den <= 2 * 10^6, in 32-bit steps (no float, no
@@ -126,7 +129,7 @@ static uint32_t mul1e5_div(uint32_t num, uint32_t den)
 
 static uint8_t op_finish(struct scale *s)
 {
-    int32_t mean = s->op_x0 + div_round(s->op_sum, (int32_t)s->op_n);
+    int32_t mean = s->op_x0 + div_round(s->op_sum, s->op_n);
     int32_t pp = s->op_max - s->op_min;
     s->res_noise = pp > 0xFFFF ? 0xFFFFu : (uint16_t)pp;
     if (s->op == SCALE_OP_TARE) {

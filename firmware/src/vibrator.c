@@ -1,7 +1,6 @@
 /* Vibrator on/off bookkeeping; the PWM is Timer0's (hal_vib_set). */
 #include "vibrator.h"
 
-#include "elapsed.h"
 #include "hal.h"
 #include "opaque.h"
 #include "snp_messages.h"
@@ -15,17 +14,17 @@ void vibrator_init(struct vibrator *v, int8_t pin)
     }
 }
 
-static void finish(struct vibrator *v, uint32_t now_us, uint8_t early)
+static void finish(struct vibrator *v, uint16_t now_ms, uint8_t early)
 {
     hal_vib_set(v->pin, 0);
     v->on = 0;
     v->duty = 0;
-    v->done_ms = elapsed_ms(v->t0_us, now_us);
+    v->done_ms = (uint16_t)(now_ms - v->t0_ms); /* <= 60 s + a loop: no wrap */
     v->done_early = early;
     v->ev = 1;
 }
 
-uint8_t vibrator_start(struct vibrator *v, uint8_t duty_pct, uint16_t duration_ms, uint32_t now_us)
+uint8_t vibrator_start(struct vibrator *v, uint8_t duty_pct, uint16_t duration_ms, uint16_t now_ms)
 {
     if (v->pin < 0) {
         return SNP_ERR_NOT_SUPPORTED;
@@ -34,33 +33,33 @@ uint8_t vibrator_start(struct vibrator *v, uint8_t duty_pct, uint16_t duration_m
         return SNP_ERR_OUT_OF_RANGE;
     }
     if (v->on) {
-        finish(v, now_us, 1); /* superseded: the earlier request ends early */
+        finish(v, now_ms, 1); /* superseded: the earlier request ends early */
     }
     if (duty_pct == 0u || duration_ms == 0u) {
         hal_vib_set(v->pin, 0);
         return SNP_ERR_OK;
     }
     v->duty = (uint8_t)(((uint16_t)duty_pct * 255u + 50u) / 100u);
-    v->t0_us = now_us;
-    v->dur_us = (uint32_t)duration_ms * 1000u;
+    v->t0_ms = now_ms;
+    v->dur_ms = duration_ms;
     v->on = 1;
     hal_vib_set(v->pin, v->duty);
     return SNP_ERR_OK;
 }
 
-void vibrator_stop(struct vibrator *v, uint32_t now_us)
+void vibrator_stop(struct vibrator *v, uint16_t now_ms)
 {
     if (v->on) {
-        finish(v, now_us, 1);
+        finish(v, now_ms, 1);
     } else if (v->pin >= 0) {
         hal_vib_set(v->pin, 0);
     }
 }
 
-void vibrator_task(struct vibrator *v, uint32_t now_us)
+void vibrator_task(struct vibrator *v, uint16_t now_ms)
 {
     v = OPAQUE(v); /* field access by displacement: see opaque.h */
-    if (v->on && now_us - v->t0_us >= v->dur_us) {
-        finish(v, now_us, 0);
+    if (v->on && (uint16_t)(now_ms - v->t0_ms) >= v->dur_ms) {
+        finish(v, now_ms, 0);
     }
 }
