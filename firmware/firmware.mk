@@ -16,7 +16,7 @@ FW_CORE_CXX := main.cpp abi.cpp
 
 # Logic: portable C, built for the AVR and for the host tests. The order is the image's layout
 # (-fno-toplevel-reorder): this one was searched for the most calls within rcall reach (-50 B).
-FW_LOGIC := app.c elapsed.c events.c link.c servo.c config.c hx711.c proto_shared.c scale.c fault.c \
+FW_LOGIC := app.c events.c link.c servo.c config.c hx711.c proto_shared.c scale.c fault.c \
 	gripper.c calib.c commands.c vibrator.c
 # Chip side: AVR only.
 FW_AVR_ONLY := hal_avr.c uart_avr.c reset_cause.c

@@ -60,7 +60,7 @@ static uint8_t cmd_set_aperture(struct app *a, const snp_frame_t *f)
     if (a->safe) {
         return SNP_ERR_FAULTED;
     }
-    return gripper_move(&a->grip, &a->cfg, m.aperture_mm_x100, m.speed_mm_s_x10, a->now_us);
+    return gripper_move(&a->grip, &a->cfg, m.aperture_mm_x100, m.speed_mm_s_x10, a->now_ms);
 }
 
 static uint8_t cmd_spread(struct app *a, const snp_frame_t *f)
@@ -74,14 +74,14 @@ static uint8_t cmd_spread(struct app *a, const snp_frame_t *f)
         return SNP_ERR_FAULTED;
     }
     return gripper_spread(&a->grip, &a->cfg, m.max_mm_x100, m.open_speed_mm_s_x10, m.dwell_s_x1000,
-                          m.close_mm_x100, m.close_speed_mm_s_x10, a->now_us);
+                          m.close_mm_x100, m.close_speed_mm_s_x10, a->now_ms);
 }
 
 static uint8_t cmd_stop(struct app *a, const snp_frame_t *f)
 {
     (void)f;
     vibrator_stop(&a->vib, a->now_ms);
-    gripper_stop(&a->grip, &a->cfg, &a->servo, a->now_us);
+    gripper_stop(&a->grip, &a->cfg, &a->servo, a->now_ms);
     if (a->safe) {
         a->grip.state = SNP_GRIPPER_STATE_FAULTED;
     }

@@ -17,17 +17,19 @@ class Gripper : public ::testing::Test {
         gripper_init(&g);
         servo_attach(&s, 900, 2200);
     }
+    // the firmware's 16-bit millisecond clock at the fake board time
+    static uint16_t now_ms() { return (uint16_t)(board.now_us / 1000u); }
     void run_ms(uint32_t ms)
     {
         for (uint32_t i = 0; i < ms; i++) {
             fake_advance(1000);
-            gripper_task(&g, &c, &s, board.now_us);
+            gripper_task(&g, &c, &s, now_ms());
         }
     }
     // A first move to a known aperture, finished.
     void home(uint16_t ap)
     {
-        ASSERT_EQ(gripper_move(&g, &c, ap, 1000, board.now_us), SNP_ERR_OK);
+        ASSERT_EQ(gripper_move(&g, &c, ap, 1000, now_ms()), SNP_ERR_OK);
         run_ms(600);
         ASSERT_EQ(g.state, SNP_GRIPPER_STATE_IDLE);
         g.ev = 0;
@@ -36,7 +38,7 @@ class Gripper : public ::testing::Test {
 
 TEST_F(Gripper, FirstMoveJumpsThenReportsAfterSettling)
 {
-    ASSERT_EQ(gripper_move(&g, &c, 3556, 10, board.now_us), SNP_ERR_OK);
+    ASSERT_EQ(gripper_move(&g, &c, 3556, 10, now_ms()), SNP_ERR_OK);
     run_ms(2);
     EXPECT_EQ(board.servo_ticks, 3200);  // commanded at once: the start is unknown
     run_ms(400);
@@ -50,7 +52,7 @@ TEST_F(Gripper, MoveIsSlewLimited)
 {
     home(0);
     // 40 mm at 20 mm/s: 2 s; halfway after 1 s.
-    ASSERT_EQ(gripper_move(&g, &c, 4000, 200, board.now_us), SNP_ERR_OK);
+    ASSERT_EQ(gripper_move(&g, &c, 4000, 200, now_ms()), SNP_ERR_OK);
     run_ms(1000);
     EXPECT_NEAR(g.pos, 2000, 3);
     EXPECT_EQ(g.state, SNP_GRIPPER_STATE_MOVING);
@@ -66,7 +68,7 @@ TEST_F(Gripper, MoveIsSlewLimited)
 TEST_F(Gripper, ServoSpeedNeverExceedsTheLimit)
 {
     home(0);
-    ASSERT_EQ(gripper_move(&g, &c, 7000, 5000, board.now_us), SNP_ERR_OK);  // asks 500, config caps at 200 mm/s
+    ASSERT_EQ(gripper_move(&g, &c, 7000, 5000, now_ms()), SNP_ERR_OK);  // asks 500, config caps at 200 mm/s
     uint16_t prev = g.pos;
     for (int i = 0; i < 400; i++) {
         run_ms(1);
@@ -80,10 +82,10 @@ TEST_F(Gripper, OutOfRangeMovesAreRefusedAndNothingMoves)
 {
     home(1000);
     size_t writes = board.servo_writes.size();
-    EXPECT_EQ(gripper_move(&g, &c, 7200, 100, board.now_us), SNP_ERR_OUT_OF_RANGE);  // > soft max 71.12
+    EXPECT_EQ(gripper_move(&g, &c, 7200, 100, now_ms()), SNP_ERR_OUT_OF_RANGE);  // > soft max 71.12
     c.v[SNP_CONFIG_KEY_SOFT_MIN_MM] = 500;
-    EXPECT_EQ(gripper_move(&g, &c, 400, 100, board.now_us), SNP_ERR_OUT_OF_RANGE);
-    EXPECT_EQ(gripper_move(&g, &c, 2000, 0, board.now_us), SNP_ERR_OUT_OF_RANGE);
+    EXPECT_EQ(gripper_move(&g, &c, 400, 100, now_ms()), SNP_ERR_OUT_OF_RANGE);
+    EXPECT_EQ(gripper_move(&g, &c, 2000, 0, now_ms()), SNP_ERR_OUT_OF_RANGE);
     run_ms(50);
     EXPECT_EQ(board.servo_writes.size(), writes);
     EXPECT_EQ(g.pos, 1000);
@@ -93,23 +95,23 @@ TEST_F(Gripper, InconsistentCalibrationRefusesMotion)
 {
     home(1000);
     c.v[SNP_CONFIG_KEY_SERVO_CAL1_US] = 2150;
-    EXPECT_EQ(gripper_move(&g, &c, 2000, 100, board.now_us), SNP_ERR_BAD_STATE);
+    EXPECT_EQ(gripper_move(&g, &c, 2000, 100, now_ms()), SNP_ERR_BAD_STATE);
 }
 
 TEST_F(Gripper, BusyWhileMoving)
 {
     home(0);
-    ASSERT_EQ(gripper_move(&g, &c, 5000, 100, board.now_us), SNP_ERR_OK);
+    ASSERT_EQ(gripper_move(&g, &c, 5000, 100, now_ms()), SNP_ERR_OK);
     run_ms(10);
-    EXPECT_EQ(gripper_move(&g, &c, 1000, 100, board.now_us), SNP_ERR_BUSY);
+    EXPECT_EQ(gripper_move(&g, &c, 1000, 100, now_ms()), SNP_ERR_BUSY);
 }
 
 TEST_F(Gripper, StopHoldsWhereItIs)
 {
     home(0);
-    ASSERT_EQ(gripper_move(&g, &c, 6000, 100, board.now_us), SNP_ERR_OK);  // 10 mm/s
+    ASSERT_EQ(gripper_move(&g, &c, 6000, 100, now_ms()), SNP_ERR_OK);  // 10 mm/s
     run_ms(1500);
-    gripper_stop(&g, &c, &s, board.now_us);
+    gripper_stop(&g, &c, &s, now_ms());
     EXPECT_NEAR(g.pos, 1500, 2);
     EXPECT_EQ(g.state, SNP_GRIPPER_STATE_STOPPED);
     EXPECT_EQ(g.done.reached, 0);
@@ -117,14 +119,14 @@ TEST_F(Gripper, StopHoldsWhereItIs)
     EXPECT_EQ(held, calib_ticks(&c, g.pos));
     run_ms(500);
     EXPECT_EQ(board.servo_ticks, held);
-    EXPECT_EQ(gripper_move(&g, &c, 1000, 100, board.now_us), SNP_ERR_OK);  // usable again
+    EXPECT_EQ(gripper_move(&g, &c, 1000, 100, now_ms()), SNP_ERR_OK);  // usable again
 }
 
 TEST_F(Gripper, SpreadOpensToMaxBeforeClosing)
 {
     home(3000);
     // open to 60 mm at 100 mm/s (0.3 s), dwell 0.2 s, close to 20 mm at 50 mm/s (0.8 s)
-    ASSERT_EQ(gripper_spread(&g, &c, 6000, 1000, 200, 2000, 500, board.now_us), SNP_ERR_OK);
+    ASSERT_EQ(gripper_spread(&g, &c, 6000, 1000, 200, 2000, 500, now_ms()), SNP_ERR_OK);
     EXPECT_EQ(g.state, SNP_GRIPPER_STATE_SPREAD_OPEN);
     EXPECT_TRUE(g.ev & GRIPPER_EV_PHASE_OPEN);
     uint16_t widest = 0;
@@ -154,7 +156,7 @@ TEST_F(Gripper, SpreadOpensToMaxBeforeClosing)
 TEST_F(Gripper, SpreadDefaultsAreSoftLimits)
 {
     home(3000);
-    ASSERT_EQ(gripper_spread(&g, &c, 0, 5000, 0, 0, 5000, board.now_us), SNP_ERR_OK);
+    ASSERT_EQ(gripper_spread(&g, &c, 0, 5000, 0, 0, 5000, now_ms()), SNP_ERR_OK);
     run_ms(2000);
     EXPECT_EQ(g.sp.max_reached, 7112);
     EXPECT_EQ(g.pos, 0);
@@ -162,19 +164,19 @@ TEST_F(Gripper, SpreadDefaultsAreSoftLimits)
 
 TEST_F(Gripper, SpreadRefusesInwardOrUnknownStart)
 {
-    EXPECT_EQ(gripper_spread(&g, &c, 6000, 100, 0, 0, 100, board.now_us), SNP_ERR_BAD_STATE);  // no position yet
+    EXPECT_EQ(gripper_spread(&g, &c, 6000, 100, 0, 0, 100, now_ms()), SNP_ERR_BAD_STATE);  // no position yet
     home(5000);
-    EXPECT_EQ(gripper_spread(&g, &c, 4000, 100, 0, 0, 100, board.now_us), SNP_ERR_OUT_OF_RANGE);  // max < current
-    EXPECT_EQ(gripper_spread(&g, &c, 6000, 100, 0, 6500, 100, board.now_us), SNP_ERR_OUT_OF_RANGE);  // close > max
+    EXPECT_EQ(gripper_spread(&g, &c, 4000, 100, 0, 0, 100, now_ms()), SNP_ERR_OUT_OF_RANGE);  // max < current
+    EXPECT_EQ(gripper_spread(&g, &c, 6000, 100, 0, 6500, 100, now_ms()), SNP_ERR_OUT_OF_RANGE);  // close > max
     EXPECT_EQ(g.state, SNP_GRIPPER_STATE_IDLE);
 }
 
 TEST_F(Gripper, StopDuringSpreadReportsNotReached)
 {
     home(1000);
-    ASSERT_EQ(gripper_spread(&g, &c, 6000, 100, 500, 1000, 100, board.now_us), SNP_ERR_OK);
+    ASSERT_EQ(gripper_spread(&g, &c, 6000, 100, 500, 1000, 100, now_ms()), SNP_ERR_OK);
     run_ms(1000);  // 10 mm opened of 50
-    gripper_stop(&g, &c, &s, board.now_us);
+    gripper_stop(&g, &c, &s, now_ms());
     EXPECT_EQ(g.state, SNP_GRIPPER_STATE_STOPPED);
     EXPECT_TRUE(g.ev & GRIPPER_EV_SPREAD_DONE);
     EXPECT_EQ(g.sp.reached_max, 0);
