@@ -55,11 +55,10 @@ void app_init(struct app *a)
     a->config_status = config_load(&a->cfg);
     hal_uart_init((uint32_t)a->cfg.v[SNP_CONFIG_KEY_BAUD_RATE]);
     a->now_us = hal_micros();
-    fault_init(OPAQUE(&a->faults));
+    /* *a is all zeros: the faults, gripper (IDLE) and servo need no init of their own */
+    _Static_assert(SNP_GRIPPER_STATE_IDLE == 0u, "a zeroed gripper is idle");
     link_init(&a->link);
-    gripper_init(&a->grip);
-    scale_init(OPAQUE(&a->scale));
-    a->servo = (struct servo){0};
+    a->scale.batch_n = 1; /* scale_init on zeros */
     app_apply_config(a, SNP_CONFIG_KEY_PULSE_MIN_US);
     vibrator_init(&a->vib, (int8_t)a->cfg.v[SNP_CONFIG_KEY_VIBRATOR_PIN]);
     hx711_init(OPAQUE(&a->hx), APP_BOOT_RATE(&a->cfg), SNP_HX711_GAIN_A128,
@@ -87,7 +86,7 @@ void app_enter_safe_state(struct app *a)
 {
     a = OPAQUE(a); /* field access by displacement: see opaque.h (measured) */
     vibrator_stop(&a->vib, a->now_ms);
-    gripper_stop(&a->grip, &a->cfg, &a->servo, a->now_us);
+    gripper_stop(&a->grip, &a->cfg, &a->servo, a->now_ms);
     a->grip.state = SNP_GRIPPER_STATE_FAULTED;
     a->safe = 1;
 }
@@ -180,7 +179,7 @@ void app_poll(struct app *a)
         a->now_ms++;
     }
     scale_task(a);
-    gripper_task(OPAQUE(&a->grip), &a->cfg, &a->servo, now_us);
+    gripper_task(OPAQUE(&a->grip), &a->cfg, &a->servo, a->now_ms);
     if (a->grip.limit) {
         raise(a, SNP_FAULT_CODE_LIMIT_HIT, 0, a->servo.ticks);
     } else {
