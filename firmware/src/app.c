@@ -5,11 +5,6 @@
 #include "hal.h"
 #include "opaque.h"
 
-/* Out of line on purpose: 32-bit maths on now_us (an absolute address) costs ~20 bytes of
- * flash at each call site. */
-__attribute__((noinline)) uint32_t app_ms_to_us(uint16_t ms) { return (uint32_t)ms * 1000u; }
-__attribute__((noinline)) uint32_t app_since_us(const struct app *a, const uint32_t *t0_us) { return a->now_us - *t0_us; }
-
 /* fault_raise at the loop's time. Out of line: each call passing now_us itself cost ~12 bytes
  * of flash, at a dozen call sites. */
 static __attribute__((noinline)) void raise(struct app *a, uint8_t code, uint8_t latch, int32_t detail)
@@ -38,13 +33,20 @@ void app_apply_config(struct app *a, uint8_t key)
         vibrator_init(&a->vib, (int8_t)c->v[SNP_CONFIG_KEY_VIBRATOR_PIN]);
         break;
     case SNP_CONFIG_KEY_STALE_SAMPLE_TIMEOUT_S:
-        hx711_set_unplug_timeout(&a->hx, app_ms_to_us(config_u16(&a->cfg, SNP_CONFIG_KEY_STALE_SAMPLE_TIMEOUT_S)));
+        hx711_set_unplug_timeout(&a->hx, config_u16(&a->cfg, SNP_CONFIG_KEY_STALE_SAMPLE_TIMEOUT_S));
         break;
     case SNP_CONFIG_KEY_HX711_RATE_PIN:
-        hal_hx711_rate((int8_t)c->v[SNP_CONFIG_KEY_HX711_RATE_PIN], a->hx.period_us < 50000u);
+        hal_hx711_rate((int8_t)c->v[SNP_CONFIG_KEY_HX711_RATE_PIN], a->hx.p4_ms < 200u); /* 80 SPS */
         break;
     default:
         break; /* others are read where used; BAUD_RATE at the next boot */
+    }
+}
+
+void app_apply_all_config(struct app *a)
+{
+    for (uint8_t k = 0; k < SNP_CONFIG_KEY_COUNT; k++) {
+        app_apply_config(a, k);
     }
 }
 
@@ -59,11 +61,9 @@ void app_init(struct app *a)
     _Static_assert(SNP_GRIPPER_STATE_IDLE == 0u, "a zeroed gripper is idle");
     link_init(&a->link);
     a->scale.batch_n = 1; /* scale_init on zeros */
-    app_apply_config(a, SNP_CONFIG_KEY_PULSE_MIN_US);
-    vibrator_init(&a->vib, (int8_t)a->cfg.v[SNP_CONFIG_KEY_VIBRATOR_PIN]);
     hx711_init(OPAQUE(&a->hx), APP_BOOT_RATE(&a->cfg), SNP_HX711_GAIN_A128,
-               app_ms_to_us(config_u16(&a->cfg, SNP_CONFIG_KEY_STALE_SAMPLE_TIMEOUT_S)), a->now_us);
-    app_apply_config(a, SNP_CONFIG_KEY_HX711_RATE_PIN);
+               config_u16(&a->cfg, SNP_CONFIG_KEY_STALE_SAMPLE_TIMEOUT_S), 0 /* now_ms */);
+    app_apply_all_config(a); /* servo limits, vibrator pin, unplug timeout, RATE pin */
     a->announce_due = 1;
     a->ms_base_us = a->now_us;
 
@@ -94,9 +94,9 @@ void app_enter_safe_state(struct app *a)
 /* noinline (called once): out of app_poll its register pressure is its own (-42 B of flash) */
 __attribute__((noinline)) static void scale_task(struct app *a)
 {
-    uint8_t ev = hx711_poll(OPAQUE(&a->hx), a->now_us);
+    uint8_t ev = hx711_poll(OPAQUE(&a->hx), a->now_ms, (uint16_t)a->now_us);
     struct faults *f = &a->faults;
-    int32_t quiet_us = (int32_t)app_since_us(a, &a->hx.t_last_us); /* detail of the no-data faults */
+    int32_t quiet_us = (int32_t)(uint16_t)(a->now_ms - a->hx.t_last_ms) * 1000; /* detail of the no-data faults */
     if (ev & HX711_EV_SAMPLE) {
         fault_resolve_mask(f, SNP_FAULT_BIT(SNP_FAULT_CODE_HX711_NOT_READY) | SNP_FAULT_BIT(SNP_FAULT_CODE_HX711_UNPLUGGED) |
                                   SNP_FAULT_BIT(SNP_FAULT_CODE_HX711_DESYNC));
@@ -107,7 +107,7 @@ __attribute__((noinline)) static void scale_task(struct app *a)
             fault_resolve(f, SNP_FAULT_CODE_HX711_SATURATED);
         }
         struct scale *sc = OPAQUE(&a->scale);
-        if (scale_sample(sc, a->hx.value, a->hx.t_sample_us, sat)) {
+        if (scale_sample(sc, a->hx.value, a->now_us, sat)) { /* sampled at this loop */
             a->scale_done_due = 1;
             if (sc->res_op == SCALE_OP_TARE && sc->op_status == SNP_ERR_OK) {
                 a->cfg.v[SNP_CONFIG_KEY_LOADCELL_OFFSET_COUNTS] = sc->res_value; /* RAM only: EEPROM wear */

@@ -57,9 +57,7 @@ void app_poll(struct app *a);
 void app_handle_frame(struct app *a, const snp_frame_t *f);  /* commands.c */
 void app_send_events(struct app *a);                         /* events.c */
 void app_apply_config(struct app *a, uint8_t key);           /* app.c */
-/* app.c: now_us - *t0_us (by pointer: a call site then loads no 32-bit operand) */
-uint32_t app_since_us(const struct app *a, const uint32_t *t0_us);
-uint32_t app_ms_to_us(uint16_t ms);                          /* app.c */
+void app_apply_all_config(struct app *a);                    /* app.c: every key, as at boot */
 void app_enter_safe_state(struct app *a);                    /* app.c */
 
 #ifdef __cplusplus

@@ -112,8 +112,8 @@ static uint8_t cmd_scale_start(struct app *a, const snp_frame_t *f)
         return err;
     }
     /* the unpack checked rate (10/80), gain (1..3) and batch (1..16) against the spec */
-    hx711_power(&a->hx, 1, a->now_us);
-    hx711_configure(&a->hx, m.rate, m.gain, a->now_us);
+    hx711_power(&a->hx, 1, a->now_ms);
+    hx711_configure(&a->hx, m.rate, m.gain, a->now_ms);
     app_apply_config(a, SNP_CONFIG_KEY_HX711_RATE_PIN);
     scale_start(&a->scale, m.batch_samples);
     return SNP_ERR_OK;
@@ -136,7 +136,7 @@ static uint8_t cmd_scale_power(struct app *a, const snp_frame_t *f)
     if (!m.on && scale_abort(&a->scale, SNP_ERR_BAD_STATE)) {
         a->scale_done_due = 1;
     }
-    hx711_power(&a->hx, m.on, a->now_us);
+    hx711_power(&a->hx, m.on, a->now_ms);
     return SNP_ERR_OK;
 }
 
@@ -266,9 +266,7 @@ static uint8_t cmd_config_reset(struct app *a, const snp_frame_t *f)
         return SNP_ERR_BUSY;
     }
     config_defaults(&a->cfg);
-    for (uint8_t k = 0; k < SNP_CONFIG_KEY_COUNT; k++) {
-        app_apply_config(a, k);
-    }
+    app_apply_all_config(a);
     return SNP_ERR_OK;
 }
 

@@ -102,7 +102,10 @@ static uint8_t send_vibrator(struct app *a)
     return 1;
 }
 
-_Static_assert(SNP_MSG_TARE_DONE_MIN_LEN == 9u && SNP_MSG_CALIBRATE_DONE_MIN_LEN == 7u,
+_Static_assert(SNP_MSG_TARE_DONE_MIN_LEN == 9u && SNP_MSG_CALIBRATE_DONE_MIN_LEN == 7u &&
+                   offsetof(struct scale, res_value) == offsetof(struct scale, op_status) + 1u &&
+                   offsetof(struct scale, res_noise) == offsetof(struct scale, op_status) + 5u &&
+                   offsetof(struct scale, res_n) == offsetof(struct scale, op_status) + 7u,
                "tare_done = calibrate_done's status, i32 value, plus u16 noise before n_samples");
 
 static uint8_t send_scale_result(struct app *a)
@@ -127,12 +130,10 @@ static uint8_t send_scale_result(struct app *a)
                     tare ? SNP_MSG_TARE_DONE_MIN_LEN : SNP_MSG_CALIBRATE_DONE_MIN_LEN)) {
         return 0;
     }
-    link_u8(s->op_status);
-    link_u32(s->op_status == SNP_ERR_OK ? (uint32_t)s->res_value : 0u);
-    if (tare) {
-        link_u16(s->res_noise);
+    link_bytes(&s->op_status, tare ? 9u : 5u); /* status, value, (tare: noise, n) */
+    if (!tare) {
+        link_bytes(&s->res_n, 2);
     }
-    link_u16(s->res_n);
     link_end();
     if (!tare) {
         a->cal_save = 0;

@@ -5,70 +5,70 @@
 
 #include "hal.h"
 
-/* Settling allowed in HX711_WAKING, 4 periods: the datasheet's 400 ms at 10 SPS, 50 ms at
- * 80 SPS after a reset. */
-#define HX711_SETTLE_PERIODS 4u
+/* Settling allowed in HX711_WAKING is 4 periods (p4_ms): the datasheet's 400 ms at 10 SPS,
+ * 50 ms at 80 SPS after a reset. Every other threshold is a fraction or multiple of it. */
+#define HX711_STALE_MS(h) ((uint16_t)((h)->p4_ms * 3u / 8u)) /* 1.5 periods */
 
-/* noinline: three callers, and its 32-bit maths is ~50 bytes a copy */
-__attribute__((noinline)) void hx711_set_unplug_timeout(struct hx711 *h, uint32_t unplug_us)
+/* noinline: three callers */
+__attribute__((noinline)) void hx711_set_unplug_timeout(struct hx711 *h, uint16_t unplug_ms)
 {
-    uint32_t min_us = h->period_us + h->period_us / 2u;
-    h->unplug_us = unplug_us < min_us ? min_us : unplug_us;
+    uint16_t min_ms = HX711_STALE_MS(h);
+    h->unplug_ms = unplug_ms < min_ms ? min_ms : unplug_ms;
 }
 
-/* noinline: five callers, 32-bit stores (-18 B) */
-__attribute__((noinline)) static void enter(struct hx711 *h, uint8_t state, uint32_t now_us)
+/* noinline: five callers (-18 B) */
+__attribute__((noinline)) static void enter(struct hx711 *h, uint8_t state, uint16_t now_ms)
 {
     h->state = state;
-    h->t_state_us = now_us;
-    h->t_last_us = now_us;
+    h->t_state_ms = now_ms;
+    h->t_last_ms = now_ms;
     h->have_last = 0;
     h->win_n = 0;
 }
 
-static void wake(struct hx711 *h, uint32_t now_us)
+static void wake(struct hx711 *h, uint16_t now_ms)
 {
     hal_hx711_sck(0);
     /* after a reset the chip converts at A/128 until our first gain pulses */
     h->discard = h->gain_pulses != 1u;
-    enter(h, HX711_WAKING, now_us);
+    enter(h, HX711_WAKING, now_ms);
 }
 
-void hx711_init(struct hx711 *h, uint8_t rate_sps, uint8_t gain_pulses, uint32_t unplug_us, uint32_t now_us)
+void hx711_init(struct hx711 *h, uint8_t rate_sps, uint8_t gain_pulses, uint16_t unplug_ms, uint16_t now_ms)
 {
     *h = (struct hx711){0};
     hal_hx711_init();
     h->gain_pulses = gain_pulses;
-    h->period_us = 1000000UL / rate_sps;
-    hx711_set_unplug_timeout(h, unplug_us);
-    wake(h, now_us);
+    h->p4_ms = (uint16_t)(4000u / rate_sps);
+    hx711_set_unplug_timeout(h, unplug_ms);
+    wake(h, now_ms);
 }
 
-void hx711_configure(struct hx711 *h, uint8_t rate_sps, uint8_t gain_pulses, uint32_t now_us)
+void hx711_configure(struct hx711 *h, uint8_t rate_sps, uint8_t gain_pulses, uint16_t now_ms)
 {
-    uint32_t period_us = 1000000UL / rate_sps;
+    uint16_t p4_ms = (uint16_t)(4000u / rate_sps);
     if (gain_pulses != h->gain_pulses) {
         h->gain_pulses = gain_pulses;
         h->discard = 1; /* the conversion now in progress still uses the old gain */
     }
-    if (period_us != h->period_us) {
-        h->period_us = period_us;
-        hx711_set_unplug_timeout(h, h->unplug_us);
+    if (p4_ms != h->p4_ms) {
+        h->p4_ms = p4_ms;
+        hx711_set_unplug_timeout(h, h->unplug_ms);
         if (h->state == HX711_RUN || h->state == HX711_WAKING) {
-            enter(h, HX711_WAKING, now_us);
+            enter(h, HX711_WAKING, now_ms);
         }
     }
 }
 
-void hx711_power(struct hx711 *h, uint8_t on, uint32_t now_us)
+void hx711_power(struct hx711 *h, uint8_t on, uint16_t now_ms)
 {
     h = OPAQUE(h); /* field access by displacement: see opaque.h (measured) */
     if (!on) {
         hal_hx711_sck(1); /* high for > 60 us: the chip powers down */
-        enter(h, HX711_OFF, now_us);
+        enter(h, HX711_OFF, now_ms);
         h->not_ready = h->unplugged = 0;
     } else if (h->state == HX711_OFF) {
-        wake(h, now_us);
+        wake(h, now_ms);
     }
 }
 
@@ -89,56 +89,55 @@ static uint8_t read_frame(struct hx711 *h, int32_t *out)
     return hal_hx711_dout(); /* must be high again until the next conversion */
 }
 
-static uint8_t check_timeouts(struct hx711 *h, uint32_t now_us)
+static uint8_t check_timeouts(struct hx711 *h, uint16_t now_ms)
 {
     uint8_t ev = 0;
-    uint32_t quiet = now_us - h->t_last_us;
+    uint16_t quiet = (uint16_t)(now_ms - h->t_last_ms);
     if (h->state == HX711_WAKING) { /* the settling time is allowed on top */
-        uint32_t settle = HX711_SETTLE_PERIODS * h->period_us;
-        if (quiet <= settle) {
+        if (quiet <= h->p4_ms) {
             return 0;
         }
-        quiet -= settle;
+        quiet = (uint16_t)(quiet - h->p4_ms);
     }
-    if (!h->not_ready && quiet > 2u * h->period_us) {
+    if (!h->not_ready && quiet > h->p4_ms / 2u) { /* 2 periods */
         h->not_ready = 1;
         ev |= HX711_EV_NOT_READY;
     }
-    if (!h->unplugged && quiet > h->unplug_us) {
+    if (!h->unplugged && quiet > h->unplug_ms) {
         h->unplugged = 1;
         ev |= HX711_EV_UNPLUGGED;
     }
     return ev;
 }
 
-static uint8_t check_timing(struct hx711 *h, uint32_t now_us)
+static uint8_t check_timing(struct hx711 *h, uint16_t now_ms)
 {
     uint8_t ev = 0;
     if (h->have_last) {
-        uint32_t gap = now_us - h->t_sample_us;
-        if (gap > h->period_us + h->period_us / 2u) {
-            h->detail = (int32_t)gap;
+        uint16_t gap = (uint16_t)(now_ms - h->t_sample_ms);
+        if (gap > HX711_STALE_MS(h)) {
+            h->detail = (int32_t)gap * 1000;
             ev |= HX711_EV_STALE;
         }
     }
     if (h->win_n == 0u) {
-        h->win_t0_us = now_us;
+        h->win_t0_ms = now_ms;
     } else if (h->win_n == HX711_RATE_WINDOW) {
-        uint32_t mean = (now_us - h->win_t0_us) / HX711_RATE_WINDOW;
-        uint32_t tol = h->period_us / 4u;
-        if (mean + tol < h->period_us || mean > h->period_us + tol) {
-            h->detail = (int32_t)mean;
+        /* mean period off by > 25 %: the window (32 periods) outside 24..40 periods */
+        uint16_t span = (uint16_t)(now_ms - h->win_t0_ms);
+        if (span < 6u * h->p4_ms || span > 10u * h->p4_ms) {
+            h->detail = (int32_t)((uint32_t)span * 125u / 4u); /* span / 32 in us */
             ev |= HX711_EV_RATE;
         }
         h->win_n = 0;
-        h->win_t0_us = now_us;
+        h->win_t0_ms = now_ms;
     }
     h->win_n++;
     return ev;
 }
 
 /* noinline (called once): measured -30 B, the caller keeps fewer registers live */
-__attribute__((noinline)) uint8_t hx711_poll(struct hx711 *h, uint32_t now_us)
+__attribute__((noinline)) uint8_t hx711_poll(struct hx711 *h, uint16_t now_ms, uint16_t now_us16)
 {
     h = OPAQUE(h); /* field access by displacement: see opaque.h (measured) */
     if (h->state == HX711_OFF) {
@@ -146,26 +145,27 @@ __attribute__((noinline)) uint8_t hx711_poll(struct hx711 *h, uint32_t now_us)
     }
     if (h->state == HX711_RESETTING) {
         /* after repeated desyncs retry once per period, not back to back */
-        uint32_t hold = h->desync_run >= HX711_DESYNC_FATAL ? h->period_us : HX711_RESET_US;
-        if (now_us - h->t_state_us >= hold) {
-            uint32_t t_last = h->t_last_us;
-            wake(h, now_us);
-            h->t_last_us = t_last; /* a reset does not hide a chip that stopped answering */
+        if (h->desync_run >= HX711_DESYNC_FATAL ? (uint16_t)(now_ms - h->t_state_ms) >= h->p4_ms / 4u
+                                                : (uint16_t)(now_us16 - h->t_reset_us) >= HX711_RESET_US) {
+            uint16_t t_last = h->t_last_ms;
+            wake(h, now_ms);
+            h->t_last_ms = t_last; /* a reset does not hide a chip that stopped answering */
         }
         return 0;
     }
     if (hal_hx711_dout()) {
-        return check_timeouts(h, now_us);
+        return check_timeouts(h, now_ms);
     }
     int32_t v;
     uint8_t high_after = read_frame(h, &v);
-    h->t_last_us = now_us;
+    h->t_last_ms = now_ms;
     h->not_ready = 0;
     h->unplugged = 0;
     if (!high_after) {
         h->desync_run++;
         hal_hx711_sck(1);
-        enter(h, HX711_RESETTING, now_us);
+        enter(h, HX711_RESETTING, now_ms);
+        h->t_reset_us = now_us16;
         return (uint8_t)(HX711_EV_DESYNC | (h->desync_run >= HX711_DESYNC_FATAL ? HX711_EV_DESYNC_FATAL : 0u));
     }
     h->desync_run = 0;
@@ -176,10 +176,10 @@ __attribute__((noinline)) uint8_t hx711_poll(struct hx711 *h, uint32_t now_us)
         h->discard--;
         return 0;
     }
-    uint8_t ev = check_timing(h, now_us);
+    uint8_t ev = check_timing(h, now_ms);
     h->have_last = 1;
     h->value = v;
-    h->t_sample_us = now_us;
+    h->t_sample_ms = now_ms;
     ev |= HX711_EV_SAMPLE;
     if (v == HX711_SAT_HIGH || v == HX711_SAT_LOW) {
         ev |= HX711_EV_SATURATED;

@@ -25,7 +25,7 @@ extern "C" {
 #define HX711_SAT_LOW (-0x800000L)
 
 /* hx711_poll() result bits */
-#define HX711_EV_SAMPLE 0x01u       /* h->value / h->t_sample_us hold a new sample */
+#define HX711_EV_SAMPLE 0x01u       /* h->value holds a new sample, taken at this poll */
 #define HX711_EV_SATURATED 0x02u    /* that sample is at full scale */
 #define HX711_EV_DESYNC 0x04u       /* DOUT low after the gain pulses: sample dropped, chip reset */
 #define HX711_EV_DESYNC_FATAL 0x08u /* HX711_DESYNC_FATAL in a row */
@@ -34,6 +34,8 @@ extern "C" {
 #define HX711_EV_STALE 0x40u        /* gap since the previous sample > 1.5 periods; detail = gap us */
 #define HX711_EV_RATE 0x80u         /* mean period over the window off by > 25 %; detail = mean us */
 
+/* Times on the 16-bit millisecond clock (wrap-safe differences; the longest span, the unplug
+ * timeout, is <= 10 s), except the 100 us reset hold on the low 16 bits of the us clock. */
 struct hx711 {
     uint8_t state;
     uint8_t gain_pulses; /* 1 = A/128, 2 = B/32, 3 = A/64 */
@@ -42,23 +44,25 @@ struct hx711 {
     uint8_t not_ready, unplugged; /* conditions currently raised */
     uint8_t win_n;
     uint8_t have_last;
-    uint32_t period_us;
-    uint32_t unplug_us;  /* configured timeout, >= 1.5 periods */
-    uint32_t t_state_us; /* entry into the current state */
-    uint32_t t_last_us;  /* last data-ready */
-    uint32_t win_t0_us;
-    uint32_t t_sample_us;
+    uint16_t p4_ms;      /* 4 sample periods: 50 ms at 80 SPS, 400 ms at 10 SPS */
+    uint16_t unplug_ms;  /* configured timeout, >= 1.5 periods */
+    uint16_t t_state_ms; /* entry into the current state */
+    uint16_t t_last_ms;  /* last data-ready */
+    uint16_t win_t0_ms;
+    uint16_t t_sample_ms;
+    uint16_t t_reset_us; /* low 16 bits of the us clock at a desync reset */
     int32_t value;
-    int32_t detail;      /* for HX711_EV_STALE / HX711_EV_RATE */
+    int32_t detail;      /* for HX711_EV_STALE / HX711_EV_RATE, in us (ms resolution) */
 };
 
-void hx711_init(struct hx711 *h, uint8_t rate_sps, uint8_t gain_pulses, uint32_t unplug_us, uint32_t now_us);
+void hx711_init(struct hx711 *h, uint8_t rate_sps, uint8_t gain_pulses, uint16_t unplug_ms, uint16_t now_ms);
 /* Rate (10 or 80) and gain for the following conversions; a gain change drops one sample, a
  * rate change restarts settling. */
-void hx711_configure(struct hx711 *h, uint8_t rate_sps, uint8_t gain_pulses, uint32_t now_us);
-void hx711_set_unplug_timeout(struct hx711 *h, uint32_t unplug_us);
-void hx711_power(struct hx711 *h, uint8_t on, uint32_t now_us);
-uint8_t hx711_poll(struct hx711 *h, uint32_t now_us);
+void hx711_configure(struct hx711 *h, uint8_t rate_sps, uint8_t gain_pulses, uint16_t now_ms);
+void hx711_set_unplug_timeout(struct hx711 *h, uint16_t unplug_ms);
+void hx711_power(struct hx711 *h, uint8_t on, uint16_t now_ms);
+/* now_us16: the low 16 bits of the us clock (for the reset hold only). */
+uint8_t hx711_poll(struct hx711 *h, uint16_t now_ms, uint16_t now_us16);
 
 #ifdef __cplusplus
 }

@@ -94,6 +94,9 @@ __attribute__((noinline)) static uint8_t op_end(struct scale *s, uint8_t status)
     s->res_op = s->op;
     s->res_n = s->op_got;
     s->op_status = status;
+    if (status != SNP_ERR_OK) {
+        s->res_value = 0; /* the wire's value after an error */
+    }
     s->op = SCALE_OP_NONE;
     return 1;
 }

@@ -20,19 +20,21 @@ extern "C" {
 #define SCALE_MIN_CAL_DELTA 500L
 #define SCALE_NOISE_FACTOR 10L
 
-struct scale {
+/* Packed: the result fields lie as tare_done / calibrate_done have them (events.c). */
+struct __attribute__((packed)) scale {
     uint8_t streaming, flush, batch_n, count;
     uint32_t index;       /* samples since scale_start, dropped ones included */
     uint32_t first_index; /* of buf[0] */
     uint32_t first_t_us;
 
-    uint8_t op, op_status;
+    uint8_t op;
+    uint8_t op_status;   /* the result, in wire order: status, value, noise (tare only), n */
+    int32_t res_value;   /* tare: offset counts; calibrate: counts/g x1000; 0 after an error */
+    uint16_t res_noise, res_n;
     uint16_t op_n, op_got;
     int32_t op_x0, op_sum, op_min, op_max;
     int32_t op_offset; /* calibrate: the tare offset it is measured against (kept with the result) */
     uint32_t op_mass_cg; /* 0.01 g */
-    int32_t res_value;   /* tare: offset counts; calibrate: counts/g x1000 */
-    uint16_t res_noise, res_n;
     uint8_t res_op;
     /* last: everything above is within the 63-byte ldd/std displacement of the struct */
     uint8_t buf[3u * SCALE_BATCH_MAX]; /* 24-bit samples, little-endian, as on the wire */

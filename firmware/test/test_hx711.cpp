@@ -10,17 +10,19 @@ class Hx711 : public ::testing::Test {
     uint8_t seen = 0;
     int samples = 0;
     int desyncs = 0, stale = 0;  // events returned by hx711_poll
+    // the firmware's 16-bit millisecond clock at the fake board time
+    static uint16_t now_ms() { return (uint16_t)(board.now_us / 1000u); }
     void SetUp() override
     {
         fake_reset();
         board.hx.next_ready_us = 4 * board.hx.period_us;  // settling after power-up
-        hx711_init(&h, 80, 1, 150000, board.now_us);
+        hx711_init(&h, 80, 1, 150, now_ms());
     }
     void run_ms(uint32_t ms)
     {
         for (uint32_t i = 0; i < ms * 5; i++) {
             fake_advance(200);
-            uint8_t ev = hx711_poll(&h, board.now_us);
+            uint8_t ev = hx711_poll(&h, now_ms(), (uint16_t)board.now_us);
             seen |= ev;
             samples += (ev & HX711_EV_SAMPLE) != 0;
             desyncs += (ev & HX711_EV_DESYNC) != 0;
@@ -45,7 +47,7 @@ TEST_F(Hx711, GainPulsesSelectTheNextConversionAndOneSampleIsDropped)
     run_ms(100);
     int before = samples;
     uint32_t conv = board.hx.conversions;
-    hx711_configure(&h, 80, 3, board.now_us);  // A/64: 27 pulses
+    hx711_configure(&h, 80, 3, now_ms());  // A/64: 27 pulses
     run_ms(100);
     EXPECT_EQ(board.hx.gain_pulses, 3);
     EXPECT_EQ(samples - before, (int)(board.hx.conversions - conv) - 1);
@@ -81,7 +83,7 @@ TEST_F(Hx711, OneDesyncResetsTheChipAndRecovers)
     board.hx.stuck_low = true;  // DOUT still low after the gain pulses, once
     seen = 0;
     fake_advance(200);
-    seen |= hx711_poll(&h, board.now_us);
+    seen |= hx711_poll(&h, now_ms(), (uint16_t)board.now_us);
     board.hx.stuck_low = false;
     EXPECT_TRUE(seen & HX711_EV_DESYNC);
     EXPECT_FALSE(seen & HX711_EV_DESYNC_FATAL);
@@ -124,7 +126,7 @@ TEST_F(Hx711, MissedConversionIsStale)
 
 TEST_F(Hx711, WrongRatePinIsCaughtByTheRateCheck)
 {
-    hx711_configure(&h, 10, 1, board.now_us);  // config says 10 SPS, chip runs at 80
+    hx711_configure(&h, 10, 1, now_ms());  // config says 10 SPS, chip runs at 80
     run_ms(1500);
     EXPECT_TRUE(seen & HX711_EV_RATE);
     EXPECT_NEAR(h.detail, 12500, 200);
@@ -133,7 +135,7 @@ TEST_F(Hx711, WrongRatePinIsCaughtByTheRateCheck)
 TEST_F(Hx711, PowerDownHoldsSckHighAndWakesWithSettling)
 {
     run_ms(100);
-    hx711_power(&h, 0, board.now_us);
+    hx711_power(&h, 0, now_ms());
     EXPECT_TRUE(board.hx.sck);
     int before = samples;
     seen = 0;
@@ -141,7 +143,7 @@ TEST_F(Hx711, PowerDownHoldsSckHighAndWakesWithSettling)
     EXPECT_EQ(samples, before);
     EXPECT_TRUE(board.hx.powered_down);
     EXPECT_EQ(seen & (HX711_EV_NOT_READY | HX711_EV_UNPLUGGED), 0);  // off is not a fault
-    hx711_power(&h, 1, board.now_us);
+    hx711_power(&h, 1, now_ms());
     EXPECT_FALSE(board.hx.sck);
     run_ms(40);
     EXPECT_EQ(samples, before);  // 50 ms settling at 80 SPS
