@@ -44,7 +44,7 @@ static uint8_t cmd_ping(struct app *a, const snp_frame_t *f)
     if (link_begin(SNP_MSG_PONG, SNP_MSG_PONG_MIN_LEN)) {
         link_u8(f->seq);
         link_u16(in.token);
-        link_u32(a->now_us);
+        link_bytes(&a->now_us, 4);
         link_end();
     }
     return CMD_REPLIED;

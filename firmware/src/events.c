@@ -176,7 +176,7 @@ static void send_heartbeat(struct app *a)
     if (!link_begin(SNP_MSG_HEARTBEAT, SNP_MSG_HEARTBEAT_MIN_LEN)) {
         return;
     }
-    link_u32(a->now_us);
+    link_bytes(&a->now_us, 4);
     link_u8(a->grip.state);
     link_u16(a->faults.active);
     link_u16(a->grip.pos);
