@@ -134,7 +134,10 @@ class GripperGeometry:
     plate_thickness_mm: float = 3.0
     plate_height_mm: float = 60.0
     max_aperture_mm: float = 71.12
-    plate_mass_g: float = 1.0          # solver mass: comparable to the items, see _apply_servo
+    # A jaw's moving mass with the servo's reflected inertia. At 1 g a 16 N squeeze
+    # accelerated the plate 16 mm per 1 ms step once contact broke; 30 g keeps that
+    # under 0.6 mm and converges (sim/README.md "Grip force").
+    plate_mass_g: float = 30.0
     palm_mass_g: float = 250.0
 
 
@@ -194,9 +197,14 @@ def create_gripper(client: int, geo: GripperGeometry, st: SimSettings) -> int:
                         pb.JOINT_REVOLUTE, pb.JOINT_PRISMATIC, pb.JOINT_PRISMATIC],
         linkJointAxis=[[1, 0, 0], [0, 1, 0], [0, 0, 1], [0, 0, 1], [1, 0, 0], [-1, 0, 0]],
         useMaximalCoordinates=False, physicsClientId=client)
+    # Bullet clamps a multibody's joint velocities to 100 world units/s *before* the contact
+    # solve, so a 1 g plate pinching material could pass at most m * 100 / dt of force: 1 N
+    # at 1 ms, 0.24 N at 1/240 s, whatever the servo commanded (measured, sim/README.md
+    # "Grip force"). The cap must exceed F dt / m at the largest step (16 N -> 66 m/s).
+    v_cap = st.u(1e6)
     for j in range(6):
         pb.changeDynamics(body, j, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
-                          lateralFriction=0.78, physicsClientId=client)
+                          lateralFriction=0.78, maxJointVelocity=v_cap, physicsClientId=client)
     pb.changeDynamics(body, -1, activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING,
                       physicsClientId=client)
     return body
