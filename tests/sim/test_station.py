@@ -3,11 +3,12 @@ import pybullet as pb
 import pytest
 from snp_host.interfaces import Pose, pixel_to_station_mm, station_to_pixel
 from snp_sim.arm import SimArm
+from snp_sim.bodies import J_LEFT, J_RIGHT
 from snp_sim.camera import SimCamera
 from snp_sim.gripper import SimGripper
 from snp_sim.materials import material
 from snp_sim.scale import SimScale
-from snp_sim.settings import FAST
+from snp_sim.settings import FAST, PRESETS
 from snp_sim.station import SimStation
 
 
@@ -65,6 +66,36 @@ def test_gripper_stalls_on_a_blocking_load(empty):
     finally:
         pb.removeBody(block, physicsClientId=s.client)
         g.move_to(60.0, 100.0)
+
+
+def _plate_normal_force_n(s: SimStation, link: int) -> float:
+    st = s.settings
+    cps = pb.getContactPoints(bodyA=s.gripper, linkIndexA=link, physicsClientId=s.client)
+    return st.force_to_g(sum(cp[9] for cp in cps)) * 9.80665e-3
+
+
+@pytest.mark.parametrize("preset", ["fast", "accurate"])
+def test_plates_squeeze_a_block_with_the_servo_jaw_force(preset):
+    # Bullet clamps joint velocities before the contact solve; with a light plate that had
+    # capped the squeeze at 1 N (0.24 N at 1/240 s) whatever the servo's 16 N.
+    s = SimStation(material("staples", pile_mass_g=0.4), seed=2, settings=PRESETS[preset])
+    try:
+        arm, g = SimArm(s), SimGripper(s)
+        arm.move_to(Pose(0.0, 120.0, -8.0, 0.0), 250.0)
+        g.move_to(60.0, 100.0)
+        st = s.settings
+        col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[st.u(10), st.u(5), st.u(5)],
+                                      physicsClientId=s.client)
+        pb.createMultiBody(0, col, -1, [0, st.u(120), st.u(-5.0)], physicsClientId=s.client)
+        g.move_to(0.0, 40.0)
+        s.advance(0.1)
+        jaw_n = s.linkage.jaw_force_n(s.servo_state().alpha_cmd_deg)
+        assert jaw_n > 10.0
+        for link in (J_LEFT, J_RIGHT):
+            assert _plate_normal_force_n(s, link) == pytest.approx(jaw_n, rel=0.1)
+        assert s.aperture_mm() == pytest.approx(20.0, abs=1.0)
+    finally:
+        s.close()
 
 
 def test_arm_reaches_pose_and_rejects_out_of_workspace(empty):
