@@ -205,12 +205,9 @@ static void send_config_value(struct app *a, uint8_t re_seq, uint8_t key)
 static uint8_t cmd_config_get(struct app *a, const snp_frame_t *f)
 {
     snp_config_get_t m;
-    uint8_t err = snp_read_config_get(f->payload, &m);
+    uint8_t err = snp_read_config_get(f->payload, &m); /* the key is checked against the spec's enum */
     if (err != SNP_ERR_OK) {
         return err;
-    }
-    if (m.key >= SNP_CONFIG_KEY_COUNT) {
-        return SNP_ERR_OUT_OF_RANGE;
     }
     send_config_value(a, f->seq, m.key);
     return CMD_REPLIED;
@@ -225,24 +222,18 @@ static uint8_t motion_key(uint8_t key)
 static uint8_t cmd_config_set(struct app *a, const snp_frame_t *f)
 {
     snp_config_set_t m;
-    uint8_t err = snp_read_config_set(f->payload, &m);
+    uint8_t err = snp_read_config_set(f->payload, &m); /* key and value checked against the spec */
     if (err != SNP_ERR_OK) {
         return err;
-    }
-    if (m.key >= SNP_CONFIG_KEY_COUNT) {
-        return SNP_ERR_OUT_OF_RANGE;
     }
     if (motion_key(m.key) && gripper_busy(&a->grip)) {
         return SNP_ERR_BUSY;
     }
     int32_t old = a->cfg.v[m.key];
-    err = config_set(OPAQUE(&a->cfg), m.key, m.value);
-    if (err == SNP_ERR_OK && config_pins_ok(OPAQUE(&a->cfg)) != SNP_ERR_OK) {
+    a->cfg.v[m.key] = m.value; /* config_set's range check is the read's */
+    if (config_pins_ok(OPAQUE(&a->cfg)) != SNP_ERR_OK) {
         a->cfg.v[m.key] = old; /* a pin the board cannot use: refused, nothing changed */
-        err = SNP_ERR_OUT_OF_RANGE;
-    }
-    if (err != SNP_ERR_OK) {
-        return err;
+        return SNP_ERR_OUT_OF_RANGE;
     }
     app_apply_config(a, m.key);
     send_config_value(a, f->seq, m.key);

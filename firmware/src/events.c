@@ -25,21 +25,30 @@ static uint8_t send_announce(struct app *a)
     return 1;
 }
 
-_Static_assert(sizeof(struct fault_event) == SNP_MSG_FAULT_MIN_LEN - 2u, "fault: the event, the mask in between");
+/* One frame whose payload is n bytes of memory (a struct laid out as the wire has it). */
+/* noinline: four callers */
+__attribute__((noinline)) static uint8_t send_block(uint8_t id, const void *p, uint8_t n)
+{
+    if (!link_begin(id, n)) {
+        return 0;
+    }
+    link_bytes(p, n);
+    link_end();
+    return 1;
+}
+
+_Static_assert(sizeof(struct fault_event) == SNP_MSG_FAULT_MIN_LEN, "fault: the event as the wire has it");
 
 static uint8_t send_fault(struct app *a)
 {
-    const struct fault_event *e = fault_peek(&a->faults);
+    struct fault_event *e = fault_peek(&a->faults);
     if (!e) {
         return 1;
     }
-    if (!link_begin(SNP_MSG_FAULT, SNP_MSG_FAULT_MIN_LEN)) {
+    e->faults = a->faults.active; /* the mask now, not when raised */
+    if (!send_block(SNP_MSG_FAULT, e, sizeof *e)) {
         return 0;
     }
-    link_bytes(&e->code, 2);   /* code, latched */
-    link_u16(a->faults.active); /* the mask now, not when raised */
-    link_bytes(&e->detail, 8); /* detail, t_us */
-    link_end();
     fault_pop(OPAQUE(&a->faults));
     return 1;
 }
@@ -74,11 +83,9 @@ static uint8_t send_gripper(struct app *a)
             id = SNP_MSG_MOVE_DONE;
             bit = GRIPPER_EV_MOVE_DONE;
         }
-        if (!link_begin(id, n)) {
+        if (!send_block(id, p, n)) {
             return 0;
         }
-        link_bytes(p, n);
-        link_end();
         g->ev &= (uint8_t)~bit;
     }
     return 1;
@@ -93,11 +100,9 @@ static uint8_t send_vibrator(struct app *a)
     if (!a->vib.ev) {
         return 1;
     }
-    if (!link_begin(SNP_MSG_VIBRATE_DONE, SNP_MSG_VIBRATE_DONE_MIN_LEN)) {
+    if (!send_block(SNP_MSG_VIBRATE_DONE, &a->vib.done_ms, SNP_MSG_VIBRATE_DONE_MIN_LEN)) { /* duration, stopped_early */
         return 0;
     }
-    link_bytes(&a->vib.done_ms, 3); /* duration, stopped_early */
-    link_end();
     a->vib.ev = 0;
     return 1;
 }
@@ -147,8 +152,9 @@ static uint8_t send_scale_result(struct app *a)
 _Static_assert(SNP_MSG_SAMPLE_BATCH_MIN_LEN == 8u + 3u && SNP_MSG_SAMPLE_BATCH_MAX_LEN >= 8u + 3u * SCALE_BATCH_MAX,
                "sample_batch is u32 first_index, u32 t_us, then i24 samples");
 
-_Static_assert(offsetof(struct scale, first_t_us) == offsetof(struct scale, first_index) + 4u,
-               "sample_batch starts with first_index, t_us");
+_Static_assert(offsetof(struct scale, first_t_us) == offsetof(struct scale, first_index) + 4u &&
+                   offsetof(struct scale, buf) == offsetof(struct scale, first_index) + 8u,
+               "sample_batch is first_index, t_us, samples");
 
 static uint8_t send_batch(struct app *a)
 {
@@ -156,13 +162,9 @@ static uint8_t send_batch(struct app *a)
     if (!scale_batch_ready(s)) {
         return 1;
     }
-    uint8_t n = (uint8_t)(3u * s->count);
-    if (!link_begin(SNP_MSG_SAMPLE_BATCH, (uint8_t)(8u + n))) {
+    if (!send_block(SNP_MSG_SAMPLE_BATCH, &s->first_index, (uint8_t)(8u + 3u * s->count))) {
         return 0;
     }
-    link_bytes(&s->first_index, 8); /* first_index, first_t_us */
-    link_bytes(s->buf, n);
-    link_end();
     scale_batch_sent(s);
     return 1;
 }

@@ -56,7 +56,7 @@ uint8_t fault_clear(struct faults *f, uint16_t mask)
 
 uint8_t fault_safe_state(const struct faults *f) { return f->latched != 0u; }
 
-const struct fault_event *fault_peek(const struct faults *f)
+struct fault_event *fault_peek(struct faults *f)
 {
     return f->count ? &f->q[f->head] : 0;
 }

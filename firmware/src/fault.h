@@ -19,6 +19,7 @@ extern "C" {
 struct __attribute__((packed)) fault_event {
     uint8_t code;
     uint8_t latched;
+    uint16_t faults; /* the mask, written when the event is sent */
     int32_t detail;
     uint32_t t_us;
 };
@@ -43,7 +44,7 @@ static inline void fault_resolve(struct faults *f, uint8_t code) { fault_resolve
 uint8_t fault_clear(struct faults *f, uint16_t mask);
 uint8_t fault_safe_state(const struct faults *f);
 /* Oldest queued event, 0 when none; fault_pop removes it once sent. */
-const struct fault_event *fault_peek(const struct faults *f);
+struct fault_event *fault_peek(struct faults *f);
 void fault_pop(struct faults *f);
 
 #ifdef __cplusplus

@@ -24,8 +24,6 @@ extern "C" {
 struct __attribute__((packed)) scale {
     uint8_t streaming, flush, batch_n, count;
     uint32_t index;       /* samples since scale_start, dropped ones included */
-    uint32_t first_index; /* of buf[0] */
-    uint32_t first_t_us;
 
     uint8_t op;
     uint8_t op_status;   /* the result, in wire order: status, value, noise (tare only), n */
@@ -36,7 +34,10 @@ struct __attribute__((packed)) scale {
     int32_t op_offset; /* calibrate: the tare offset it is measured against (kept with the result) */
     uint32_t op_mass_cg; /* 0.01 g */
     uint8_t res_op;
-    /* last: everything above is within the 63-byte ldd/std displacement of the struct */
+    /* sample_batch as the wire has it; last: everything above is within the 63-byte ldd/std
+     * displacement of the struct */
+    uint32_t first_index; /* of buf[0] */
+    uint32_t first_t_us;
     uint8_t buf[3u * SCALE_BATCH_MAX]; /* 24-bit samples, little-endian, as on the wire */
 };
 

@@ -19,7 +19,8 @@ struct vibrator {
 };
 
 void vibrator_init(struct vibrator *v, int8_t pin);
-/* duty_pct 0..100; duty 0 or duration 0 is just "off". SNP_ERR_NOT_SUPPORTED without a pin. */
+/* duty_pct 0..100 (checked by the message read); duty 0 or duration 0 is just "off".
+ * SNP_ERR_NOT_SUPPORTED without a pin. */
 uint8_t vibrator_start(struct vibrator *v, uint8_t duty_pct, uint16_t duration_ms, uint16_t now_ms);
 /* Off now; reports vibrate_done(stopped_early) if it was running. Safe to call any time. */
 void vibrator_stop(struct vibrator *v, uint16_t now_ms);
