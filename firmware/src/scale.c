@@ -168,7 +168,7 @@ uint8_t scale_sample(struct scale *s, int32_t counts, uint32_t t_us, uint8_t sat
         s->op_min = s->op_max = counts;
     }
     int32_t d = counts - s->op_x0;
-    if ((uint32_t)(d + SCALE_UNSTABLE_COUNTS) > 2u * (uint32_t)SCALE_UNSTABLE_COUNTS) { /* |d| > 2^21 */
+    if (d > SCALE_UNSTABLE_COUNTS || d < -SCALE_UNSTABLE_COUNTS) {
         return op_end(s, SNP_ERR_OUT_OF_RANGE);
     }
     s->op_sum += d; /* |d| < 2^21 and n <= 1000: no overflow */
