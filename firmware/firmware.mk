@@ -28,14 +28,16 @@ FW_FLASH_BUDGET := 8192
 FW_RAM_BUDGET := 640
 
 FW_WARN := -Wall -Wextra -Werror
-# Size flags, each measured on the Uno image (make firmware-build; figures: the image without
-# that one flag, re-measured after session 2's code changes): -mrelax turns calls/jumps into
-# rcall/rjmp where they reach (-404 B); no hoisting of loop invariants into more registers
-# (-178 B); no loop induction-variable canonicalisation (-54 B); functions kept in source
-# order, so callers sit near their callees and more calls relax (-44 B); no partial redundancy
-# elimination (-2 B). Session 1's -fno-inline-small-functions, -fno-split-wide-types and
-# -fno-tree-scev-cprop no longer paid (+46 B together) and were dropped.
-FW_SIZE_FLAGS := -mrelax -fno-move-loop-invariants -fno-tree-pre -fno-toplevel-reorder -fno-tree-loop-ivcanon
+# Size flags, each measured on the Uno image (make firmware-build, clean build; figures: the
+# image without that one flag, re-measured in session 3 at 10,932 B): -mrelax turns calls/jumps
+# into rcall/rjmp where they reach (-364 B); no hoisting of loop invariants into more registers
+# (-312 B); no inlining of "small" functions, which LTO otherwise copies into every caller
+# (-46 B); no global CSE, which keeps more values live across calls (-24 B); functions kept in
+# source order, so callers sit near their callees and more calls relax (-26 B); no loop
+# induction-variable canonicalisation (-16 B); no partial redundancy elimination (-4 B).
+# -fno-split-wide-types (+64 B), -fno-early-inlining (+36 B) and ~20 others measured no gain.
+FW_SIZE_FLAGS := -mrelax -fno-move-loop-invariants -fno-tree-pre -fno-toplevel-reorder -fno-tree-loop-ivcanon \
+	-fno-inline-small-functions -fno-gcse
 FW_AVR_COMMON = -Os -flto -mcall-prologues -mstrict-X -fno-tree-switch-conversion $(FW_SIZE_FLAGS) -ffunction-sections -fdata-sections -DF_CPU=16000000L -DARDUINO=10807 \
 	-DARDUINO_ARCH_AVR $(if $(filter 1,$(FW_ARDUINO_CORE)),,-DSNP_NO_ARDUINO_CORE) -DDECIMAL_DIG=__DECIMAL_DIG__ \
 	-I$(FW_SRC_DIR) -Iprotocol/c -I$(FW_CORE_DIR)
@@ -63,10 +65,11 @@ $(FW_OUT)/$(1)/obj/firmware.o: $(FW_SRC_DIR)/firmware.cpp $$(FW_HDRS)
 	@mkdir -p $$(@D)
 	avr-g++ $$(FW_$(1)_FLAGS) $$(FW_CXXFLAGS) $$(FW_WARN) -c $$< -o $$@
 # The Arduino core is third-party code: built without -Werror, archived, linked on demand.
-$(FW_OUT)/$(1)/core/%.o: $(FW_CORE_DIR)/%.c
+# It depends on this file too: a core built with other flags gave a different image size.
+$(FW_OUT)/$(1)/core/%.o: $(FW_CORE_DIR)/%.c firmware/firmware.mk
 	@mkdir -p $$(@D)
 	avr-gcc $$(FW_$(1)_FLAGS) $$(FW_CFLAGS) -w -c $$< -o $$@
-$(FW_OUT)/$(1)/core/%.o: $(FW_CORE_DIR)/%.cpp
+$(FW_OUT)/$(1)/core/%.o: $(FW_CORE_DIR)/%.cpp firmware/firmware.mk
 	@mkdir -p $$(@D)
 	avr-g++ $$(FW_$(1)_FLAGS) $$(FW_CXXFLAGS) -w -c $$< -o $$@
 $(FW_OUT)/$(1)/core.a: $$(FW_$(1)_CORE_OBJS)
