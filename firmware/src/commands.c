@@ -140,7 +140,7 @@ static uint8_t cmd_scale_power(struct app *a, const snp_frame_t *f)
     return SNP_ERR_OK;
 }
 
-/* Averaging needs a running, healthy HX711. */
+/* Averaging needs a running, healthy HX711, and the previous result out. */
 /* noinline: two callers (-30 B of flash) */
 __attribute__((noinline)) static uint8_t scale_usable(const struct app *a)
 {
@@ -148,7 +148,10 @@ __attribute__((noinline)) static uint8_t scale_usable(const struct app *a)
         return SNP_ERR_BAD_STATE;
     }
     uint16_t bad = SNP_FAULT_BIT(SNP_FAULT_CODE_HX711_UNPLUGGED) | SNP_FAULT_BIT(SNP_FAULT_CODE_HX711_DESYNC);
-    return (a->faults.present & bad) ? SNP_ERR_FAULTED : SNP_ERR_OK;
+    if (a->faults.present & bad) {
+        return SNP_ERR_FAULTED;
+    }
+    return (a->scale_done_due || a->cal_save) ? SNP_ERR_BUSY : SNP_ERR_OK; /* the previous result is not out yet */
 }
 
 static uint8_t cmd_tare(struct app *a, const snp_frame_t *f)
@@ -157,9 +160,6 @@ static uint8_t cmd_tare(struct app *a, const snp_frame_t *f)
     uint8_t err = snp_read_tare(f->payload, &m);
     if (err == SNP_ERR_OK) {
         err = scale_usable(a);
-    }
-    if (err == SNP_ERR_OK && (a->scale_done_due || a->cal_save)) {
-        err = SNP_ERR_BUSY; /* the previous result is not out yet */
     }
     return err == SNP_ERR_OK ? scale_tare(&a->scale, m.n_samples) : err;
 }
@@ -170,9 +170,6 @@ static uint8_t cmd_calibrate(struct app *a, const snp_frame_t *f)
     uint8_t err = snp_read_calibrate(f->payload, &m);
     if (err == SNP_ERR_OK) {
         err = scale_usable(a);
-    }
-    if (err == SNP_ERR_OK && (a->scale_done_due || a->cal_save)) {
-        err = SNP_ERR_BUSY;
     }
     return err == SNP_ERR_OK ? scale_calibrate(&a->scale, m.known_mass_g_x100, m.n_samples,
                                                a->cfg.v[SNP_CONFIG_KEY_LOADCELL_OFFSET_COUNTS])

@@ -70,13 +70,21 @@ __attribute__((noinline)) static uint8_t in_soft_limits(const struct config *c, 
     return a >= config_u16(c, SNP_CONFIG_KEY_SOFT_MIN_MM) && a <= config_u16(c, SNP_CONFIG_KEY_SOFT_MAX_MM);
 }
 
-uint8_t gripper_move(struct gripper *g, const struct config *c, uint16_t aperture, uint16_t speed, uint16_t now_ms)
+/* The state checks of move and spread: BUSY, then BAD_STATE (the spread also needs a known start). */
+/* noinline: two callers */
+__attribute__((noinline)) static uint8_t can_start(const struct gripper *g, const struct config *c, uint8_t need_known)
 {
     if (gripper_busy(g)) {
         return SNP_ERR_BUSY;
     }
-    if (config_consistent(c) != SNP_ERR_OK) {
-        return SNP_ERR_BAD_STATE;
+    return (config_consistent(c) != SNP_ERR_OK || (need_known && !g->known)) ? SNP_ERR_BAD_STATE : SNP_ERR_OK;
+}
+
+uint8_t gripper_move(struct gripper *g, const struct config *c, uint16_t aperture, uint16_t speed, uint16_t now_ms)
+{
+    uint8_t err = can_start(g, c, 0);
+    if (err != SNP_ERR_OK) {
+        return err;
     }
     if (!in_soft_limits(c, aperture) || speed == 0u) {
         return SNP_ERR_OUT_OF_RANGE;
@@ -111,11 +119,9 @@ static void phase_start(struct gripper *g, const struct config *c, uint8_t phase
 uint8_t gripper_spread(struct gripper *g, const struct config *c, uint16_t max_ap, uint16_t open_speed,
                        uint16_t dwell_ms, uint16_t close_ap, uint16_t close_speed, uint16_t now_ms)
 {
-    if (gripper_busy(g)) {
-        return SNP_ERR_BUSY;
-    }
-    if (config_consistent(c) != SNP_ERR_OK || !g->known) {
-        return SNP_ERR_BAD_STATE; /* the spread starts from the current aperture: it must be known */
+    uint8_t err = can_start(g, c, 1); /* the spread starts from the current aperture: it must be known */
+    if (err != SNP_ERR_OK) {
+        return err;
     }
     if (max_ap == 0u) {
         max_ap = config_u16(c, SNP_CONFIG_KEY_SOFT_MAX_MM);
