@@ -265,52 +265,48 @@ static uint8_t cmd_clear_fault(struct app *a, const snp_frame_t *f)
     return err == SNP_ERR_OK ? fault_clear(&a->faults, m.mask) : err;
 }
 
-/* Each command with its handler and payload length (host-to-board payloads are fixed-size;
- * the lengths come from the generated header, so they cannot drift from the spec). run() tests
- * the length, so the handlers use snp_read_*: the generated unpack without the length test. */
+/* Each command with its handler and payload length, at index msg_id - 1 (host-to-board ids run
+ * 1..17 without a gap; host-to-board payloads are fixed-size; the lengths come from the
+ * generated header, so they cannot drift from the spec). run() tests the length, so the
+ * handlers use snp_read_*: the generated unpack without the length test. */
+#define CMD(name, fn) [SNP_MSG_##name - 1u] = {SNP_MSG_##name##_MIN_LEN, fn}
 static const struct command {
-    uint8_t msg_id;
     uint8_t len;
     cmd_fn fn;
 } commands[] ROM = {
-    {SNP_MSG_IDENTIFY, SNP_MSG_IDENTIFY_MIN_LEN, cmd_identify},
-    {SNP_MSG_PING, SNP_MSG_PING_MIN_LEN, cmd_ping},
-    {SNP_MSG_SET_APERTURE, SNP_MSG_SET_APERTURE_MIN_LEN, cmd_set_aperture},
-    {SNP_MSG_SPREAD, SNP_MSG_SPREAD_MIN_LEN, cmd_spread},
-    {SNP_MSG_STOP, SNP_MSG_STOP_MIN_LEN, cmd_stop},
-    {SNP_MSG_GET_STATE, SNP_MSG_GET_STATE_MIN_LEN, cmd_get_state},
-    {SNP_MSG_SCALE_START, SNP_MSG_SCALE_START_MIN_LEN, cmd_scale_start},
-    {SNP_MSG_SCALE_STOP, SNP_MSG_SCALE_STOP_MIN_LEN, cmd_scale_stop},
-    {SNP_MSG_SCALE_POWER, SNP_MSG_SCALE_POWER_MIN_LEN, cmd_scale_power},
-    {SNP_MSG_TARE, SNP_MSG_TARE_MIN_LEN, cmd_tare},
-    {SNP_MSG_CALIBRATE, SNP_MSG_CALIBRATE_MIN_LEN, cmd_calibrate},
-    {SNP_MSG_VIBRATE, SNP_MSG_VIBRATE_MIN_LEN, cmd_vibrate},
-    {SNP_MSG_CONFIG_GET, SNP_MSG_CONFIG_GET_MIN_LEN, cmd_config_get},
-    {SNP_MSG_CONFIG_SET, SNP_MSG_CONFIG_SET_MIN_LEN, cmd_config_set},
-    {SNP_MSG_CONFIG_SAVE, SNP_MSG_CONFIG_SAVE_MIN_LEN, cmd_config_save},
-    {SNP_MSG_CONFIG_RESET, SNP_MSG_CONFIG_RESET_MIN_LEN, cmd_config_reset},
-    {SNP_MSG_CLEAR_FAULT, SNP_MSG_CLEAR_FAULT_MIN_LEN, cmd_clear_fault},
+    CMD(IDENTIFY, cmd_identify),
+    CMD(PING, cmd_ping),
+    CMD(SET_APERTURE, cmd_set_aperture),
+    CMD(SPREAD, cmd_spread),
+    CMD(STOP, cmd_stop),
+    CMD(GET_STATE, cmd_get_state),
+    CMD(SCALE_START, cmd_scale_start),
+    CMD(SCALE_STOP, cmd_scale_stop),
+    CMD(SCALE_POWER, cmd_scale_power),
+    CMD(TARE, cmd_tare),
+    CMD(CALIBRATE, cmd_calibrate),
+    CMD(VIBRATE, cmd_vibrate),
+    CMD(CONFIG_GET, cmd_config_get),
+    CMD(CONFIG_SET, cmd_config_set),
+    CMD(CONFIG_SAVE, cmd_config_save),
+    CMD(CONFIG_RESET, cmd_config_reset),
+    CMD(CLEAR_FAULT, cmd_clear_fault),
 };
-
-static const struct command *find(uint8_t msg_id)
-{
-    for (uint8_t i = 0; i < sizeof commands / sizeof commands[0]; i++) {
-        if (rom_read_byte(&commands[i].msg_id) == msg_id) {
-            return &commands[i];
-        }
-    }
-    return 0;
-}
+#undef CMD
+#define CMD_COUNT (sizeof commands / sizeof commands[0])
+_Static_assert(CMD_COUNT == 17u && SNP_MSG_IDENTIFY == 1u && SNP_MSG_SCALE_POWER == CMD_COUNT,
+               "host-to-board ids are 1..17, one handler each");
 
 static uint8_t run(struct app *a, const snp_frame_t *f)
 {
     if (f->msg_id >= SNP_MSG_ACK) {
         return SNP_ERR_BAD_DIRECTION;
     }
-    const struct command *c = find(f->msg_id);
-    if (!c) {
+    uint8_t i = (uint8_t)(f->msg_id - 1u);
+    if (i >= CMD_COUNT) {
         return SNP_ERR_UNKNOWN_MSG;
     }
+    const struct command *c = &commands[i];
     if (f->len != rom_read_byte(&c->len)) {
         return SNP_ERR_BAD_LENGTH;
     }
