@@ -114,20 +114,18 @@ static int32_t div_round(int32_t num, uint16_t den)
     return num < 0 ? -q : q;
 }
 
-/* round(num * 10^5 / den) for num < 2^24, den <= 2 * 10^6, in 32-bit steps (no float, no
- * 64-bit division on the AVR): long division one decimal digit at a time. */
+/* round(num * 10^5 / den), half up, for num < 2^24, 1 <= den <= 2 * 10^6 (the spec's mass
+ * range), in 32-bit steps (no float, no 64-bit division on the AVR): num * 100 < 2^31 and the
+ * remainder times 1000 <= 2 * 10^9 both fit, so 10^5 = 100 * 1000 takes two divisions.
+ * 0xFFFFFFFF when the result would exceed 10^9 (beyond any valid counts/g: refused). */
 static uint32_t mul1e5_div(uint32_t num, uint32_t den)
 {
-    uint32_t q = num / den, r = num % den;
-    for (uint8_t i = 0; i < 5u; i++) {
-        if (q > 400000000UL) {
-            return 0xFFFFFFFFUL; /* beyond any valid counts/g: the caller refuses it */
-        }
-        r *= 10u;
-        q = q * 10u + r / den;
-        r %= den;
+    num *= 100u;
+    uint32_t q = num / den;
+    if (q > 1000000UL) {
+        return 0xFFFFFFFFUL;
     }
-    return (2u * r >= den) ? q + 1u : q; /* round half up */
+    return q * 1000u + ((num % den) * 1000u + den / 2u) / den;
 }
 
 static uint8_t op_finish(struct scale *s)

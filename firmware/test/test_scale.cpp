@@ -153,3 +153,33 @@ TEST(Scale, AbsurdCountsPerGramIsRefusedNotWrapped)
     ASSERT_EQ(scale_sample(&s, 8000000, 0, 0), 1);
     EXPECT_EQ(s.op_status, SNP_ERR_OUT_OF_RANGE);
 }
+
+// counts/g x1000 = round(delta x 10^5 / mass_cg), half up on the magnitude, sign kept, refused
+// above 10^9: checked against exact 64-bit arithmetic over the spec's whole mass range.
+TEST(Scale, CountsPerGramIsTheExactlyRoundedQuotient)
+{
+    uint32_t rng = 12345u;
+    auto next = [&rng]() { return rng = rng * 1103515245u + 12345u; };
+    int refused = 0, accepted = 0;
+    for (int i = 0; i < 20000; i++) {
+        uint32_t r = next();
+        uint32_t mass_cg = 1u + (i % 3 == 0 ? (r >> 8) % 2000000u : (r >> 8) % 5000u);
+        int32_t delta = (int32_t)(500u + (next() >> 9) % 8388000u) * ((next() >> 16) & 1u ? 1 : -1);
+        struct scale s;
+        scale_init(&s);
+        ASSERT_EQ(scale_calibrate(&s, mass_cg, 1, 0), SNP_ERR_OK);
+        ASSERT_EQ(scale_sample(&s, delta, 0, 0), 1);
+        uint64_t mag = (uint64_t)(delta < 0 ? -(int64_t)delta : delta);
+        uint64_t want = (mag * 100000u * 2u + mass_cg) / (2u * (uint64_t)mass_cg);  // half up
+        if (want > 1000000000u) {
+            EXPECT_EQ(s.op_status, SNP_ERR_OUT_OF_RANGE) << delta << " / " << mass_cg;
+            refused++;
+        } else {
+            ASSERT_EQ(s.op_status, SNP_ERR_OK) << delta << " / " << mass_cg;
+            EXPECT_EQ(s.res_value, delta < 0 ? -(int32_t)want : (int32_t)want) << delta << " / " << mass_cg;
+            accepted++;
+        }
+    }
+    EXPECT_GT(refused, 100);  // both outcomes exercised
+    EXPECT_GT(accepted, 10000);
+}
