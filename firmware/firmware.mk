@@ -29,15 +29,17 @@ FW_RAM_BUDGET := 640
 
 FW_WARN := -Wall -Wextra -Werror
 # Size flags, each measured on the Uno image (make firmware-build, clean build; figures: the
-# image without that one flag, re-measured in session 3 at 10,932 B): -mrelax turns calls/jumps
-# into rcall/rjmp where they reach (-364 B); no hoisting of loop invariants into more registers
-# (-312 B); no inlining of "small" functions, which LTO otherwise copies into every caller
-# (-46 B); no global CSE, which keeps more values live across calls (-24 B); functions kept in
-# source order, so callers sit near their callees and more calls relax (-26 B); no loop
-# induction-variable canonicalisation (-16 B); no partial redundancy elimination (-4 B).
-# -fno-split-wide-types (+64 B), -fno-early-inlining (+36 B) and ~20 others measured no gain.
+# image without that one flag, re-measured in session 3 at 10,834 B): -mrelax turns calls/jumps
+# into rcall/rjmp where they reach (-368 B); no hoisting of loop invariants into more registers
+# (-314 B); no inlining of "small" functions, which LTO otherwise copies into every caller
+# (-42 B); no global CSE, which keeps more values live across calls (-36 B); no shrink-wrapping
+# (registers saved once at entry, not on each path: -30 B); functions kept in source order, so
+# callers sit near their callees and more calls relax (-18 B); no loop induction-variable
+# canonicalisation (-18 B); outgoing arguments accumulated in the frame, not pushed per call
+# (-10 B); no partial redundancy elimination (-4 B). -fno-split-wide-types (+78 B),
+# -flto-partition=one (+50 B), -fno-early-inlining (+36 B) and ~30 others measured no gain.
 FW_SIZE_FLAGS := -mrelax -fno-move-loop-invariants -fno-tree-pre -fno-toplevel-reorder -fno-tree-loop-ivcanon \
-	-fno-inline-small-functions -fno-gcse
+	-fno-inline-small-functions -fno-gcse -fno-shrink-wrap -maccumulate-args
 FW_AVR_COMMON = -Os -flto -mcall-prologues -mstrict-X -fno-tree-switch-conversion $(FW_SIZE_FLAGS) -ffunction-sections -fdata-sections -DF_CPU=16000000L -DARDUINO=10807 \
 	-DARDUINO_ARCH_AVR $(if $(filter 1,$(FW_ARDUINO_CORE)),,-DSNP_NO_ARDUINO_CORE) -DDECIMAL_DIG=__DECIMAL_DIG__ \
 	-I$(FW_SRC_DIR) -Iprotocol/c -I$(FW_CORE_DIR)
