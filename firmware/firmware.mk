@@ -15,9 +15,10 @@ FW_CORE_C := wiring.c wiring_digital.c hooks.c
 FW_CORE_CXX := main.cpp abi.cpp
 
 # Logic: portable C, built for the AVR and for the host tests. The order is the image's layout
-# (-fno-toplevel-reorder): this one was searched for the most calls within rcall reach (-50 B).
-FW_LOGIC := app.c events.c link.c servo.c config.c hx711.c proto_shared.c scale.c fault.c \
-	gripper.c calib.c commands.c vibrator.c
+# (-fno-toplevel-reorder): this one was searched (greedy moves, session 3) for the most calls
+# within rcall reach (-14 B against session 2's order).
+FW_LOGIC := app.c events.c servo.c hx711.c link.c gripper.c config.c calib.c proto_shared.c scale.c fault.c \
+	commands.c vibrator.c
 # Chip side: AVR only.
 FW_AVR_ONLY := hal_avr.c uart_avr.c reset_cause.c
 FW_PROTO_SRC := protocol/c/snp_proto.c protocol/c/snp_messages.c
