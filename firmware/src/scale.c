@@ -139,7 +139,6 @@ static uint8_t op_finish(struct scale *s)
     }
     int32_t delta = mean - s->op_offset;
     uint32_t mag = (uint32_t)(delta < 0 ? -delta : delta);
-    s->res_value = delta;
     if (mag < (uint32_t)SCALE_MIN_CAL_DELTA || mag < (uint32_t)(SCALE_NOISE_FACTOR * pp) || mag >= (1UL << 24)) {
         return op_end(s, SCALE_ERR_DELTA);
     }
