@@ -24,6 +24,15 @@ static void finish(struct vibrator *v, uint16_t now_ms, uint8_t early)
     v->ev = 1;
 }
 
+void vibrator_stop(struct vibrator *v, uint16_t now_ms)
+{
+    if (v->on) {
+        finish(v, now_ms, 1);
+    } else if (v->pin >= 0) {
+        hal_vib_set(v->pin, 0);
+    }
+}
+
 uint8_t vibrator_start(struct vibrator *v, uint8_t duty_pct, uint16_t duration_ms, uint16_t now_ms)
 {
     if (v->pin < 0) {
@@ -32,11 +41,8 @@ uint8_t vibrator_start(struct vibrator *v, uint8_t duty_pct, uint16_t duration_m
     if (duty_pct > 100u) {
         return SNP_ERR_OUT_OF_RANGE;
     }
-    if (v->on) {
-        finish(v, now_ms, 1); /* superseded: the earlier request ends early */
-    }
+    vibrator_stop(v, now_ms); /* off; a running request is superseded: it ends early */
     if (duty_pct == 0u || duration_ms == 0u) {
-        hal_vib_set(v->pin, 0);
         return SNP_ERR_OK;
     }
     v->duty = (uint8_t)(((uint16_t)duty_pct * 255u + 50u) / 100u);
@@ -45,15 +51,6 @@ uint8_t vibrator_start(struct vibrator *v, uint8_t duty_pct, uint16_t duration_m
     v->on = 1;
     hal_vib_set(v->pin, v->duty);
     return SNP_ERR_OK;
-}
-
-void vibrator_stop(struct vibrator *v, uint16_t now_ms)
-{
-    if (v->on) {
-        finish(v, now_ms, 1);
-    } else if (v->pin >= 0) {
-        hal_vib_set(v->pin, 0);
-    }
 }
 
 void vibrator_task(struct vibrator *v, uint16_t now_ms)
