@@ -54,7 +54,7 @@ class Geometry:
 
 @dataclass(frozen=True)
 class GripperConfig:
-    plate_width_mm: float = _f(20.0, lo=1.0, hi=200.0)
+    plate_width_mm: float = _f(40.0, lo=1.0, hi=200.0)
     plate_thickness_mm: float = _f(3.0, lo=0.1, hi=50.0)
     max_aperture_mm: float = _f(71.12, lo=1.0, hi=200.0)
     min_aperture_mm: float = _f(0.0, lo=0.0, hi=200.0)

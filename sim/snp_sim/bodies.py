@@ -130,7 +130,7 @@ def create_ground(client: int, st: SimSettings, top_mm: float) -> int:
 
 @dataclass(frozen=True)
 class GripperGeometry:
-    plate_width_mm: float = 20.0       # along the plate, across the opening axis
+    plate_width_mm: float = 40.0       # along the plate, across the opening axis
     plate_thickness_mm: float = 3.0
     plate_height_mm: float = 60.0
     max_aperture_mm: float = 71.12
