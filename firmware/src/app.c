@@ -50,7 +50,8 @@ void app_apply_all_config(struct app *a)
     }
 }
 
-void app_init(struct app *a)
+/* noinline (measured): inlined by LTO it cost 14 B more */
+__attribute__((noinline)) void app_init(struct app *a)
 {
     *a = (struct app){0};
     a->reset_flags = hal_reset_flags();

@@ -17,7 +17,8 @@ uint8_t gripper_busy(const struct gripper *g)
            g->state == SNP_GRIPPER_STATE_SPREAD_DWELL || g->state == SNP_GRIPPER_STATE_SPREAD_CLOSE;
 }
 
-static uint16_t cap_speed(const struct config *c, uint16_t speed)
+/* noinline (measured): inlined by LTO it cost 26 B more */
+__attribute__((noinline)) static uint16_t cap_speed(const struct config *c, uint16_t speed)
 {
     uint16_t max = config_u16(c, SNP_CONFIG_KEY_MAX_SPEED_MM_S);
     return speed > max ? max : speed;
@@ -32,7 +33,8 @@ static void segment(struct gripper *g, uint16_t to, uint16_t speed, uint16_t wai
     g->wait_ms = wait_ms;
 }
 
-static uint16_t sat_add(uint16_t a, uint16_t b)
+/* noinline (measured): inlined by LTO it cost 8 B more */
+__attribute__((noinline)) static uint16_t sat_add(uint16_t a, uint16_t b)
 {
     uint16_t s = (uint16_t)(a + b);
     return s < a ? 0xFFFFu : s;
@@ -116,7 +118,8 @@ static void phase_start(struct gripper *g, const struct config *c, uint8_t phase
     g->ph_ms = 0;
 }
 
-uint8_t gripper_spread(struct gripper *g, const struct config *c, uint16_t max_ap, uint16_t open_speed,
+/* noinline (measured): inlined by LTO it cost 18 B more */
+__attribute__((noinline)) uint8_t gripper_spread(struct gripper *g, const struct config *c, uint16_t max_ap, uint16_t open_speed,
                        uint16_t dwell_ms, uint16_t close_ap, uint16_t close_speed, uint16_t now_ms)
 {
     uint8_t err = can_start(g, c, 1); /* the spread starts from the current aperture: it must be known */
@@ -146,7 +149,8 @@ uint8_t gripper_spread(struct gripper *g, const struct config *c, uint16_t max_a
     return SNP_ERR_OK;
 }
 
-static void finish(struct gripper *g, const struct config *c, uint8_t reached, uint8_t state)
+/* noinline (measured): inlined by LTO it cost 60 B more */
+__attribute__((noinline)) static void finish(struct gripper *g, const struct config *c, uint8_t reached, uint8_t state)
 {
     uint8_t spreading = g->state != SNP_GRIPPER_STATE_MOVING;
     g->state = state;

@@ -172,7 +172,8 @@ void hal_led(uint8_t on)
     }
 }
 
-uint8_t hal_eeprom_read(uint16_t addr) { return eeprom_read_byte((const uint8_t *)addr); }
+/* noinline (measured): inlined by LTO it cost 6 B more */
+__attribute__((noinline)) uint8_t hal_eeprom_read(uint16_t addr) { return eeprom_read_byte((const uint8_t *)addr); }
 uint8_t hal_eeprom_ready(void) { return eeprom_is_ready(); }
 void hal_eeprom_write(uint16_t addr, uint8_t value) { eeprom_write_byte((uint8_t *)addr, value); }
 

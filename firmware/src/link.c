@@ -72,7 +72,8 @@ void link_u16(uint16_t v)
     link_u8((uint8_t)(v >> 8));
 }
 
-void link_u32(uint32_t v)
+/* noinline (measured): inlined by LTO it cost 10 B more */
+__attribute__((noinline)) void link_u32(uint32_t v)
 {
     link_u16((uint16_t)v);
     link_u16((uint16_t)(v >> 16));

@@ -101,7 +101,8 @@ __attribute__((noinline)) static uint8_t op_end(struct scale *s, uint8_t status)
     return 1;
 }
 
-uint8_t scale_abort(struct scale *s, uint8_t status)
+/* noinline (measured): inlined by LTO it cost 2 B more */
+__attribute__((noinline)) uint8_t scale_abort(struct scale *s, uint8_t status)
 {
     return s->op == SCALE_OP_NONE ? 0 : op_end(s, status);
 }
@@ -128,7 +129,8 @@ static uint32_t mul1e5_div(uint32_t num, uint32_t den)
     return q * 1000u + ((num % den) * 1000u + den / 2u) / den;
 }
 
-static uint8_t op_finish(struct scale *s)
+/* noinline (measured): inlined by LTO it cost 2 B more */
+__attribute__((noinline)) static uint8_t op_finish(struct scale *s)
 {
     int32_t mean = s->op_x0 + div_round(s->op_sum, s->op_n);
     int32_t pp = s->op_max - s->op_min;

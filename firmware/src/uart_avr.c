@@ -76,11 +76,13 @@ int16_t hal_uart_getc(void)
     return c;
 }
 
-uint8_t hal_uart_tx_free(void) { return (uint8_t)(UART_TX_SIZE - uart.tx_count); }
+/* noinline (measured): inlined by LTO it cost 2 B more */
+__attribute__((noinline)) uint8_t hal_uart_tx_free(void) { return (uint8_t)(UART_TX_SIZE - uart.tx_count); }
 
 /* tx_tail (= tx_head + tx_count) is the main loop's alone: the ISR moves tx_head and tx_count
  * together, so their sum cannot be read safely outside an atomic block, tx_tail can. */
-void hal_uart_tx_put(uint8_t k, uint8_t byte) { uart.tx[(uint8_t)(uart.tx_tail + k) & (UART_TX_SIZE - 1u)] = byte; }
+/* noinline (measured): inlined by LTO it cost 38 B more */
+__attribute__((noinline)) void hal_uart_tx_put(uint8_t k, uint8_t byte) { uart.tx[(uint8_t)(uart.tx_tail + k) & (UART_TX_SIZE - 1u)] = byte; }
 
 void hal_uart_tx_commit(uint8_t n)
 {

@@ -14,7 +14,8 @@ void vibrator_init(struct vibrator *v, int8_t pin)
     }
 }
 
-static void finish(struct vibrator *v, uint16_t now_ms, uint8_t early)
+/* noinline (measured): inlined by LTO it cost 8 B more */
+__attribute__((noinline)) static void finish(struct vibrator *v, uint16_t now_ms, uint8_t early)
 {
     hal_vib_set(v->pin, 0);
     v->on = 0;
