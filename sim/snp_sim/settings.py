@@ -1,8 +1,9 @@
 """Physics settings: presets from fast to accurate; ACCURATE is the default.
 
-Measured (sim/README.md): the grasp is not converged at 1/240 s: FP at 40 mm lifts 0.5
-items on average at 1/240 s, 1.4 at 1/480 s, 3.0 at 1/1000 s with 30 iterations, on the
-same piles, so trials default to ACCURATE and the faster presets are for development.
+Measured (sim/README.md, "Convergence with the fixed grip"): on the same piles FP at 40 mm
+picks 1.86 g at 1 ms / 30 iterations and 1.70 g at 0.5 ms (KS D 0.26, converged), but
+3.70 g at 1/480 s (rejected), so trials default to ACCURATE and the faster presets are for
+development.
 
 The world is simulated in scaled units (`length_per_mm`, `mass_per_g`): in centimetres and
 grams Bullet's fixed tolerances (contact breaking threshold 0.02, sleeping thresholds,
