@@ -41,6 +41,9 @@ def test_short_experiment_writes_tables_and_plots(tmp_path, cfg, name, kwargs, n
         assert "CLOSED_LOOP PE" in text and "closed-loop actions" in text
     if name == "h3":
         assert "parsley, rocket model" in res.tables_md.read_text()
+    if name in ("h1", "h2"):
+        # pooled over cells by deviations from each cell's median, not over raw masses
+        assert "deviations from each cell's median" in res.tables_md.read_text()
 
 
 def test_rerun_resumes_and_runs_nothing_twice(tmp_path, cfg):

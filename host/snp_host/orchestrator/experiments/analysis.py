@@ -126,8 +126,10 @@ def analyse_h1(recs: list[TrialRecord], out: Path) -> Analysis:
                             f"{brown_forsythe(a, b).p:.3g}", f"{len(a)}/{len(b)}"])
         a = _true_mass([r for r in ok if r.material == "herbs-plastic"])
         b = _true_mass([r for r in ok if r.material == "herbs-plain"])
+        pooled = stratified_brown_forsythe([(_true_mass(g.get(("herbs-plastic", w), [])),
+                                             _true_mass(g.get(("herbs-plain", w), []))) for w in ws])
         tt.notes.append(f"pooled over apertures: {mean_sd(a)} g with, {mean_sd(b)} g without; "
-                        f"{brown_forsythe(a, b).fmt()}")
+                        f"(deviations from each cell's median): {pooled.fmt()}")
         tables.append(tt)
     summary: dict[str, Any] = {"cells": {}}
     for w in ws:
@@ -138,6 +140,14 @@ def analyse_h1(recs: list[TrialRecord], out: Path) -> Analysis:
         summary["cells"][w] = {"with_mean": float(a.mean()) if len(a) else None,
                                "without_mean": float(b.mean()) if len(b) else None,
                                "var_ratio": ratio, "bf_p": bf.p}
+    # Pooled over apertures with deviations from each cell's median: the mean grows with w,
+    # so raw pooling would count that growth as spread.
+    pooled_h1 = stratified_brown_forsythe([(_mass(g.get(("herbs-plastic", w), [])),
+                                            _mass(g.get(("herbs-plain", w), []))) for w in ws])
+    higher = sum(1 for w in ws if summary["cells"][w]["var_ratio"] > 1)
+    t.notes.append(f"variance higher with protrusions at {higher} of {len(ws)} apertures; pooled over "
+                   f"apertures (deviations from each cell's median): {pooled_h1.fmt()}")
+    summary["pooled_bf_p"] = pooled_h1.p
     t.notes.append("paper: with protrusions the mean is higher at every w and the variance up to 76 % higher")
     t.notes.append(f"failed trials: {_failures(recs)}")
     if disagree := scale_disagreements(recs):
