@@ -25,7 +25,8 @@ __attribute__((noinline)) static uint16_t cap_speed(const struct config *c, uint
 }
 
 /* A segment from pos to `to` at speed (0: none, pos stays), then a wait of wait_ms. */
-static void segment(struct gripper *g, uint16_t to, uint16_t speed, uint16_t wait_ms)
+/* noinline (measured): inlined by LTO it cost 2 B more */
+__attribute__((noinline)) static void segment(struct gripper *g, uint16_t to, uint16_t speed, uint16_t wait_ms)
 {
     g->target = to;
     g->seg_speed = speed;
@@ -106,7 +107,8 @@ uint8_t gripper_move(struct gripper *g, const struct config *c, uint16_t apertur
 }
 
 
-static void phase_start(struct gripper *g, const struct config *c, uint8_t phase, uint8_t state)
+/* noinline (measured): inlined by LTO it cost 16 B more */
+__attribute__((noinline)) static void phase_start(struct gripper *g, const struct config *c, uint8_t phase, uint8_t state)
 {
     g->state = state;
     struct gripper_phase *p = &g->phase[phase];
