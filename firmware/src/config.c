@@ -64,6 +64,7 @@ uint16_t config_image_crc(const struct config *c)
 /* noinline (called once): inlined, app_init's register pressure cost 88 bytes of flash */
 __attribute__((noinline)) uint8_t config_load(struct config *c)
 {
+    c = OPAQUE(c); /* field access by displacement: see opaque.h (measured) */
     uint8_t hdr[CONFIG_HEADER_BYTES];
     for (uint8_t i = 0; i < CONFIG_HEADER_BYTES; i++) {
         hdr[i] = hal_eeprom_read((uint16_t)(CONFIG_EEPROM_ADDR + i));

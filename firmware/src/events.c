@@ -61,6 +61,7 @@ _Static_assert(sizeof(struct gripper_done) == SNP_MSG_MOVE_DONE_MIN_LEN &&
 /* Gripper events in order (spread phases, spread_done, move_done), each one block of bytes. */
 static uint8_t send_gripper(struct app *a)
 {
+    a = OPAQUE(a); /* field access by displacement: see opaque.h (measured) */
     struct gripper *g = OPAQUE(&a->grip);
     const uint8_t phases = GRIPPER_EV_PHASE_OPEN | GRIPPER_EV_PHASE_DWELL | GRIPPER_EV_PHASE_CLOSE;
     while (g->ev & (phases | GRIPPER_EV_SPREAD_DONE | GRIPPER_EV_MOVE_DONE)) {

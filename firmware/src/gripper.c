@@ -3,6 +3,7 @@
 #include "gripper.h"
 
 #include "calib.h"
+#include "opaque.h"
 #include "snp_messages.h"
 
 void gripper_init(struct gripper *g)
@@ -85,6 +86,7 @@ __attribute__((noinline)) static uint8_t can_start(const struct gripper *g, cons
 
 uint8_t gripper_move(struct gripper *g, const struct config *c, uint16_t aperture, uint16_t speed, uint16_t now_ms)
 {
+    g = OPAQUE(g); /* field access by displacement: see opaque.h (measured) */
     uint8_t err = can_start(g, c, 0);
     if (err != SNP_ERR_OK) {
         return err;
@@ -193,6 +195,7 @@ void gripper_stop(struct gripper *g, const struct config *c, struct servo *s, ui
 
 void gripper_task(struct gripper *g, const struct config *c, struct servo *s, uint16_t now_ms)
 {
+    c = OPAQUE(c); /* field access by displacement: see opaque.h (measured) */
     if (!gripper_busy(g) || now_ms == g->last_ms) {
         return;
     }

@@ -46,6 +46,7 @@ void hx711_init(struct hx711 *h, uint8_t rate_sps, uint8_t gain_pulses, uint16_t
 
 void hx711_configure(struct hx711 *h, uint8_t rate_sps, uint8_t gain_pulses, uint16_t now_ms)
 {
+    h = OPAQUE(h); /* field access by displacement: see opaque.h (measured) */
     uint16_t p4_ms = (uint16_t)(4000u / rate_sps);
     if (gain_pulses != h->gain_pulses) {
         h->gain_pulses = gain_pulses;
@@ -91,6 +92,7 @@ static uint8_t read_frame(struct hx711 *h, int32_t *out)
 
 static uint8_t check_timeouts(struct hx711 *h, uint16_t now_ms)
 {
+    h = OPAQUE(h); /* field access by displacement: see opaque.h (measured) */
     uint8_t ev = 0;
     uint16_t quiet = (uint16_t)(now_ms - h->t_last_ms);
     if (h->state == HX711_WAKING) { /* the settling time is allowed on top */

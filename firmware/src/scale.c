@@ -130,8 +130,7 @@ static uint32_t mul1e5_div(uint32_t num, uint32_t den)
     return q * 1000u + ((num % den) * 1000u + den / 2u) / den;
 }
 
-/* noinline (measured): inlined by LTO it cost 2 B more */
-__attribute__((noinline)) static uint8_t op_finish(struct scale *s)
+static uint8_t op_finish(struct scale *s)
 {
     int32_t mean = s->op_x0 + div_round(s->op_sum, s->op_n);
     int32_t pp = s->op_max - s->op_min;
