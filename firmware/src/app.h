@@ -24,8 +24,9 @@ extern "C" {
 
 #define APP_BOOT_RATE(c) ((uint8_t)(config_u16((c), SNP_CONFIG_KEY_HX711_RATE_SPS) <= 10u ? 10u : 80u))
 
-/* Member order measured on the image (-50 B vs. the order of the tasks): code that reaches the
- * app through a pointer gets ldd/std only within 63 bytes of it. */
+/* Member order measured on the image (-50 B vs. the order of the tasks; searched again in
+ * session 3, -32 B): code that reaches the app through a pointer gets ldd/std only within 63
+ * bytes of it. */
 struct app {
     struct vibrator vib;
     struct servo servo;
@@ -41,11 +42,11 @@ struct app {
     uint8_t cal_save;       /* calibration: 0 idle, 1 being written to EEPROM, 2 written */
     uint8_t scale_done_due; /* tare_done / calibrate_done to send */
     uint8_t hb_armed;       /* host heartbeat monitored (after identify) */
-    struct faults faults;
     struct config_writer writer;
-    struct config cfg;
     struct gripper grip;
     struct hx711 hx;
+    struct faults faults;
+    struct config cfg;
     struct scale scale;
     struct link link;
 };

@@ -36,22 +36,22 @@ extern "C" {
 
 /* Times on the 16-bit millisecond clock (wrap-safe differences; the longest span, the unplug
  * timeout, is <= 10 s), except the 100 us reset hold on the low 16 bits of the us clock. */
-struct hx711 {
-    uint8_t state;
+struct hx711 { /* member order measured on the image (-8 B) */
+    int32_t value;
     uint8_t gain_pulses; /* 1 = A/128, 2 = B/32, 3 = A/64 */
     uint8_t discard;     /* samples still to drop (taken at an old gain) */
     uint8_t desync_run;
     uint8_t not_ready, unplugged; /* conditions currently raised */
     uint8_t win_n;
+    uint8_t state;
     uint8_t have_last;
-    uint16_t p4_ms;      /* 4 sample periods: 50 ms at 80 SPS, 400 ms at 10 SPS */
     uint16_t unplug_ms;  /* configured timeout, >= 1.5 periods */
+    uint16_t p4_ms;      /* 4 sample periods: 50 ms at 80 SPS, 400 ms at 10 SPS */
     uint16_t t_state_ms; /* entry into the current state */
     uint16_t t_last_ms;  /* last data-ready */
     uint16_t win_t0_ms;
     uint16_t t_sample_ms;
     uint16_t t_reset_us; /* low 16 bits of the us clock at a desync reset */
-    int32_t value;
     int32_t detail;      /* for HX711_EV_STALE / HX711_EV_RATE, in us (ms resolution) */
 };
 
