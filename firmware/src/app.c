@@ -85,7 +85,6 @@ __attribute__((noinline)) void app_init(struct app *a)
 
 void app_enter_safe_state(struct app *a)
 {
-    a = OPAQUE(a); /* field access by displacement: see opaque.h (measured) */
     vibrator_stop(&a->vib, a->now_ms);
     gripper_stop(&a->grip, &a->cfg, &a->servo, a->now_ms);
     a->grip.state = SNP_GRIPPER_STATE_FAULTED;

@@ -126,7 +126,7 @@ static uint8_t send_scale_result(struct app *a)
         /* persist first: calibrate_done means "stored, survives power-off" */
         a->cfg.v[SNP_CONFIG_KEY_LOADCELL_COUNTS_PER_G] = s->res_value;
         a->cfg.v[SNP_CONFIG_KEY_LOADCELL_OFFSET_COUNTS] = s->op_offset;
-        config_save_start(OPAQUE(&a->writer), &a->cfg);
+        config_save_start(&a->writer, &a->cfg);
         a->cal_save = 1;
         a->scale_done_due = 0;
         return 1;
@@ -172,7 +172,6 @@ static uint8_t send_batch(struct app *a)
 
 static void send_heartbeat(struct app *a)
 {
-    a = OPAQUE(a); /* field access by displacement: see opaque.h (measured) */
     if ((uint16_t)(a->now_ms - a->hb_sent_ms) < config_u16(&a->cfg, SNP_CONFIG_KEY_HEARTBEAT_PERIOD_S)) {
         return;
     }

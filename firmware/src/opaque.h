@@ -4,10 +4,9 @@
  * constant propagation GCC addresses each field absolutely (lds/sts: 4 bytes of flash per byte
  * moved, 16 per uint32_t). Through a pointer register the same access is ldd/std with a
  * displacement (2 bytes), and the driver structs are small enough (< 64 bytes to most fields)
- * for that. Used only where it measured smaller (`grep -n OPAQUE firmware/src`: the HX711 poll,
- * gripper task and events, decoder, sample batch, fault_raise, scale_start, vibrator_task,
- * config_set/save_poll): 432 bytes of flash in all; elsewhere it was no gain or a loss, so it
- * is not sprinkled everywhere.
+ * for that. Used only where it measured smaller (`grep -n OPAQUE firmware/src`; session 3 swept
+ * every use and every struct-pointer function entry on clean builds, keeping it only where the
+ * image shrank); elsewhere it was no gain or a loss, so it is not sprinkled everywhere.
  * It costs nothing at run time (an empty asm) and changes no behaviour. */
 #ifndef SNP_OPAQUE_H
 #define SNP_OPAQUE_H

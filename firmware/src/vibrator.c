@@ -2,7 +2,6 @@
 #include "vibrator.h"
 
 #include "hal.h"
-#include "opaque.h"
 #include "snp_messages.h"
 
 void vibrator_init(struct vibrator *v, int8_t pin)
@@ -56,7 +55,6 @@ uint8_t vibrator_start(struct vibrator *v, uint8_t duty_pct, uint16_t duration_m
 
 void vibrator_task(struct vibrator *v, uint16_t now_ms)
 {
-    v = OPAQUE(v); /* field access by displacement: see opaque.h */
     if (v->on && (uint16_t)(now_ms - v->t0_ms) >= v->dur_ms) {
         finish(v, now_ms, 0);
     }
