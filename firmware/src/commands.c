@@ -249,6 +249,7 @@ static uint8_t cmd_config_save(struct app *a, const snp_frame_t *f)
 
 static uint8_t cmd_config_reset(struct app *a, const snp_frame_t *f)
 {
+    a = OPAQUE(a); /* field access by displacement: see opaque.h (measured) */
     (void)f;
     if (gripper_busy(&a->grip)) {
         return SNP_ERR_BUSY;

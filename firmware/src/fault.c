@@ -39,6 +39,7 @@ void fault_raise(struct faults *f, uint8_t code, uint8_t latch, int32_t detail, 
 
 void fault_resolve_mask(struct faults *f, uint16_t mask)
 {
+    f = OPAQUE(f); /* field access by displacement: see opaque.h (measured) */
     f->present &= (uint16_t)~mask;
     f->active &= (uint16_t)~(mask & (uint16_t)~f->latched);
 }
