@@ -58,8 +58,7 @@ static void stream_sample(struct scale *s, int32_t counts, uint32_t t_us)
     s->index++;
 }
 
-/* noinline (measured): inlined by LTO it cost 2 B more */
-__attribute__((noinline)) static uint8_t op_begin(struct scale *s, uint8_t op, uint16_t n)
+static uint8_t op_begin(struct scale *s, uint8_t op, uint16_t n)
 {
     if (s->op != SCALE_OP_NONE) {
         return SNP_ERR_BUSY;
