@@ -108,9 +108,11 @@ def test_hx711_powers_down_when_sck_stays_high(emu, port):
     st = emu.hx711()
     assert st["power_downs"] == before + 1
     assert st["powered"]  # SCK low again woke it
-    t0 = emu.board_time_us()
-    hx_read(port)  # first data only after the settling time
-    assert emu.board_time_us() - t0 >= 4 * 12_500 * 0.9
+    hx_read(port)
+    # First data-ready exactly 4 conversion periods (80 SPS) after the wake-up, in board
+    # time: the host's load cannot shift either instant.
+    st = emu.hx711()
+    assert st["first_ready_us"] - st["woke_us"] == pytest.approx(4 * 12_500, rel=1e-3)
 
 
 def test_hx711_unplugged_holds_dout_high(emu):

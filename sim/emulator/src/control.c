@@ -107,14 +107,15 @@ static void fmt_hx711(const board_t *b, char *f, size_t n)
              "\"drift_counts_per_s\":%.6f,\"channel_b_counts\":%.3f,\"rate_sps\":%d,"
              "\"plugged\":%s,\"powered\":%s,\"ready\":%s,\"gain\":%d,\"last_counts\":%ld,"
              "\"conversions\":%llu,\"reads\":%llu,\"power_downs\":%llu,\"desyncs\":%llu,"
-             "\"overwritten\":%llu",
+             "\"overwritten\":%llu,\"woke_us\":%.3f,\"first_ready_us\":%.3f",
              h->load_g, m->offset_counts, m->counts_per_g, m->noise_counts, m->drift_counts_per_s,
              m->channel_b_counts, m->rate_sps, h->plugged ? "true" : "false",
              h->powered ? "true" : "false", h->ready ? "true" : "false",
              h->gain == HX711_A128 ? 128 : h->gain == HX711_A64 ? 64 : 32, (long)h->last_counts,
              (unsigned long long)h->conversions, (unsigned long long)h->reads,
              (unsigned long long)h->power_downs, (unsigned long long)h->desyncs,
-             (unsigned long long)h->overwritten);
+             (unsigned long long)h->overwritten, (double)h->wake_cycle * 1e6 / h->avr->frequency,
+             (double)h->first_ready_cycle * 1e6 / h->avr->frequency);
 }
 
 static void fmt_status(const control_t *c, char *f, size_t n)

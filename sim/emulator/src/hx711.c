@@ -105,6 +105,9 @@ static avr_cycle_count_t conversion_done(avr_t *avr, avr_cycle_count_t when, voi
     h->shift = (uint32_t)h->last_counts & 0xFFFFFFu;
     h->pulses = 0;
     h->ready = true;
+    if (h->first_ready_cycle == 0) {
+        h->first_ready_cycle = when;
+    }
     set_dout(h, 0);
     return when + period_cycles(h);
 }
@@ -159,6 +162,8 @@ static void sck_changed(struct avr_irq_t *irq, uint32_t value, void *param)
         if (!h->powered) {
             h->powered = true; /* wake-up: reset to channel A, gain 128 */
             h->gain = HX711_A128;
+            h->wake_cycle = h->avr->cycle;
+            h->first_ready_cycle = 0;
             start_conversions(h);
             return;
         }

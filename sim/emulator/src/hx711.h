@@ -34,6 +34,7 @@ typedef struct hx711 {
     int pulses;                /* SCK pulses since data-ready */
     int32_t last_counts;
     uint64_t sck_rise_cycle;
+    uint64_t wake_cycle, first_ready_cycle; /* last wake-up, first data-ready after it (0 = none yet) */
     uint64_t conversions, reads, power_downs, desyncs, overwritten;
 } hx711_t;
 
