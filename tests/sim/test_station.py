@@ -50,15 +50,20 @@ def test_gripper_reaches_commanded_apertures(empty):
         assert res.aperture_mm == pytest.approx(target, abs=1.5)
 
 
-def test_gripper_stalls_on_a_blocking_load(empty):
-    s = empty
+def _block_between_open_plates(s: SimStation) -> tuple[SimGripper, int]:
+    """Plates opened to 60 mm round a static 20 mm block; (gripper, block body)."""
     arm, g = SimArm(s), SimGripper(s)
     arm.move_to(Pose(0.0, 120.0, -8.0, 0.0), 250.0)
     g.move_to(60.0, 100.0)
     st = s.settings
     col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[st.u(10), st.u(5), st.u(5)],
                                   physicsClientId=s.client)
-    block = pb.createMultiBody(0, col, -1, [0, st.u(120), st.u(-5.0)], physicsClientId=s.client)
+    return g, pb.createMultiBody(0, col, -1, [0, st.u(120), st.u(-5.0)], physicsClientId=s.client)
+
+
+def test_gripper_stalls_on_a_blocking_load(empty):
+    s = empty
+    g, block = _block_between_open_plates(s)
     try:
         res = g.move_to(0.0, 40.0)
         assert not res.reached
@@ -80,13 +85,7 @@ def test_plates_squeeze_a_block_with_the_servo_jaw_force(preset):
     # capped the squeeze at 1 N (0.24 N at 1/240 s) whatever the servo's 16 N.
     s = SimStation(material("staples", pile_mass_g=0.4), seed=2, settings=PRESETS[preset])
     try:
-        arm, g = SimArm(s), SimGripper(s)
-        arm.move_to(Pose(0.0, 120.0, -8.0, 0.0), 250.0)
-        g.move_to(60.0, 100.0)
-        st = s.settings
-        col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[st.u(10), st.u(5), st.u(5)],
-                                      physicsClientId=s.client)
-        pb.createMultiBody(0, col, -1, [0, st.u(120), st.u(-5.0)], physicsClientId=s.client)
+        g, _ = _block_between_open_plates(s)
         g.move_to(0.0, 40.0)
         s.advance(0.1)
         jaw_n = s.linkage.jaw_force_n(s.servo_state().alpha_cmd_deg)
