@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 from collections import defaultdict
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -11,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from snp_host.orchestrator.experiments.stats import (
+    TestResult,
     brown_forsythe,
     mann_whitney,
     mean_sd,
@@ -109,6 +111,14 @@ def _true_mass(rs: list[TrialRecord]) -> np.ndarray:
     return np.array([r.extra["sim"]["tray_mass_g"] for r in rs], dtype=float)
 
 
+def _h1_pooled(g: dict[tuple[Any, ...], list[TrialRecord]], ws: list[Any],
+               mass: Callable[[list[TrialRecord]], np.ndarray]) -> TestResult:
+    """With against without protrusions, pooled over apertures by deviations from each
+    cell's median: the mean grows with w, so raw pooling would count that growth as spread."""
+    return stratified_brown_forsythe([(mass(g.get(("herbs-plastic", w), [])),
+                                       mass(g.get(("herbs-plain", w), []))) for w in ws])
+
+
 def analyse_h1(recs: list[TrialRecord], out: Path) -> Analysis:
     ok = _ok(recs)
     g = _by(ok, "material", "w")
@@ -126,10 +136,8 @@ def analyse_h1(recs: list[TrialRecord], out: Path) -> Analysis:
                             f"{brown_forsythe(a, b).p:.3g}", f"{len(a)}/{len(b)}"])
         a = _true_mass([r for r in ok if r.material == "herbs-plastic"])
         b = _true_mass([r for r in ok if r.material == "herbs-plain"])
-        pooled = stratified_brown_forsythe([(_true_mass(g.get(("herbs-plastic", w), [])),
-                                             _true_mass(g.get(("herbs-plain", w), []))) for w in ws])
-        tt.notes.append(f"pooled over apertures: {mean_sd(a)} g with, {mean_sd(b)} g without; "
-                        f"(deviations from each cell's median): {pooled.fmt()}")
+        tt.notes.append(f"pooled over apertures: {mean_sd(a)} g with, {mean_sd(b)} g without; by "
+                        f"deviations from each cell's median: {_h1_pooled(g, ws, _true_mass).fmt()}")
         tables.append(tt)
     summary: dict[str, Any] = {"cells": {}}
     for w in ws:
@@ -140,10 +148,7 @@ def analyse_h1(recs: list[TrialRecord], out: Path) -> Analysis:
         summary["cells"][w] = {"with_mean": float(a.mean()) if len(a) else None,
                                "without_mean": float(b.mean()) if len(b) else None,
                                "var_ratio": ratio, "bf_p": bf.p}
-    # Pooled over apertures with deviations from each cell's median: the mean grows with w,
-    # so raw pooling would count that growth as spread.
-    pooled_h1 = stratified_brown_forsythe([(_mass(g.get(("herbs-plastic", w), [])),
-                                            _mass(g.get(("herbs-plain", w), []))) for w in ws])
+    pooled_h1 = _h1_pooled(g, ws, _mass)
     higher = sum(1 for w in ws if summary["cells"][w]["var_ratio"] > 1)
     t.notes.append(f"variance higher with protrusions at {higher} of {len(ws)} apertures; pooled over "
                    f"apertures (deviations from each cell's median): {pooled_h1.fmt()}")
