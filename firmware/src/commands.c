@@ -11,8 +11,6 @@
 
 #define CMD_REPLIED 0xFEu /* the handler sent its own reply */
 
-typedef uint8_t (*cmd_fn)(struct app *a, const snp_frame_t *f);
-
 static uint8_t cmd_identify(struct app *a, const snp_frame_t *f)
 {
     a->hb_armed = 1;
@@ -266,38 +264,23 @@ static uint8_t cmd_clear_fault(struct app *a, const snp_frame_t *f)
     return err == SNP_ERR_OK ? fault_clear(&a->faults, m.mask) : err;
 }
 
-/* Each command with its handler and payload length, at index msg_id - 1 (host-to-board ids run
- * 1..17 without a gap; host-to-board payloads are fixed-size; the lengths come from the
- * generated header, so they cannot drift from the spec). run() tests the length, so the
- * handlers use snp_read_*: the generated unpack without the length test. */
-#define CMD(name, fn) [SNP_MSG_##name - 1u] = {SNP_MSG_##name##_MIN_LEN, fn}
-static const struct command {
-    uint8_t len;
-    cmd_fn fn;
-} commands[] ROM = {
-    CMD(IDENTIFY, cmd_identify),
-    CMD(PING, cmd_ping),
-    CMD(SET_APERTURE, cmd_set_aperture),
-    CMD(SPREAD, cmd_spread),
-    CMD(STOP, cmd_stop),
-    CMD(GET_STATE, cmd_get_state),
-    CMD(SCALE_START, cmd_scale_start),
-    CMD(SCALE_STOP, cmd_scale_stop),
-    CMD(SCALE_POWER, cmd_scale_power),
-    CMD(TARE, cmd_tare),
-    CMD(CALIBRATE, cmd_calibrate),
-    CMD(VIBRATE, cmd_vibrate),
-    CMD(CONFIG_GET, cmd_config_get),
-    CMD(CONFIG_SET, cmd_config_set),
-    CMD(CONFIG_SAVE, cmd_config_save),
-    CMD(CONFIG_RESET, cmd_config_reset),
-    CMD(CLEAR_FAULT, cmd_clear_fault),
+/* The payload length of each command at index msg_id - 1 (host-to-board ids run 1..17 without
+ * a gap; host-to-board payloads are fixed-size; the lengths come from the generated header, so
+ * they cannot drift from the spec). run() tests the length, so the handlers use snp_read_*: the
+ * generated unpack without the length test. */
+#define LEN(name) [SNP_MSG_##name - 1u] = SNP_MSG_##name##_MIN_LEN
+static const uint8_t cmd_len[] ROM = {
+    LEN(IDENTIFY), LEN(PING), LEN(SET_APERTURE), LEN(SPREAD), LEN(STOP), LEN(GET_STATE),
+    LEN(SCALE_START), LEN(SCALE_STOP), LEN(SCALE_POWER), LEN(TARE), LEN(CALIBRATE), LEN(VIBRATE),
+    LEN(CONFIG_GET), LEN(CONFIG_SET), LEN(CONFIG_SAVE), LEN(CONFIG_RESET), LEN(CLEAR_FAULT),
 };
-#undef CMD
-#define CMD_COUNT (sizeof commands / sizeof commands[0])
+#undef LEN
+#define CMD_COUNT (sizeof cmd_len / sizeof cmd_len[0])
 _Static_assert(CMD_COUNT == 17u && SNP_MSG_IDENTIFY == 1u && SNP_MSG_SCALE_POWER == CMD_COUNT,
                "host-to-board ids are 1..17, one handler each");
 
+/* Dispatch by a switch, not a table of handler pointers: LTO inlines each handler (one call
+ * site each), so 17 prologues/epilogues and the pointer table go (measured -18 B). */
 static uint8_t run(struct app *a, const snp_frame_t *f)
 {
     if (f->msg_id >= SNP_MSG_ACK) {
@@ -307,11 +290,34 @@ static uint8_t run(struct app *a, const snp_frame_t *f)
     if (i >= CMD_COUNT) {
         return SNP_ERR_UNKNOWN_MSG;
     }
-    const struct command *c = &commands[i];
-    if (f->len != rom_read_byte(&c->len)) {
+    if (f->len != rom_read_byte(&cmd_len[i])) {
         return SNP_ERR_BAD_LENGTH;
     }
-    return ((cmd_fn)rom_read_ptr(&c->fn))(a, f);
+    switch (f->msg_id) {
+#define CMD(name, fn) \
+    case SNP_MSG_##name: \
+        return fn(a, f)
+    CMD(IDENTIFY, cmd_identify);
+    CMD(PING, cmd_ping);
+    CMD(SET_APERTURE, cmd_set_aperture);
+    CMD(SPREAD, cmd_spread);
+    CMD(STOP, cmd_stop);
+    CMD(GET_STATE, cmd_get_state);
+    CMD(SCALE_START, cmd_scale_start);
+    CMD(SCALE_STOP, cmd_scale_stop);
+    CMD(SCALE_POWER, cmd_scale_power);
+    CMD(TARE, cmd_tare);
+    CMD(CALIBRATE, cmd_calibrate);
+    CMD(VIBRATE, cmd_vibrate);
+    CMD(CONFIG_GET, cmd_config_get);
+    CMD(CONFIG_SET, cmd_config_set);
+    CMD(CONFIG_SAVE, cmd_config_save);
+    CMD(CONFIG_RESET, cmd_config_reset);
+    CMD(CLEAR_FAULT, cmd_clear_fault);
+#undef CMD
+    default:
+        return SNP_ERR_UNKNOWN_MSG; /* not reached: every id below CMD_COUNT has a case */
+    }
 }
 
 static void answer(struct app *a, const snp_frame_t *f, uint8_t verdict)
