@@ -14,8 +14,14 @@
 #error "config.c assumes a little-endian target"
 #endif
 
+_Static_assert(sizeof(struct config) == CONFIG_DATA_BYTES, "struct config is the image's data bytes");
+
 void config_defaults(struct config *c)
 {
+    c->hdr[0] = CONFIG_MAGIC0;
+    c->hdr[1] = CONFIG_MAGIC1;
+    c->hdr[2] = CONFIG_LAYOUT_VERSION;
+    c->hdr[3] = SNP_CONFIG_KEY_COUNT;
     for (uint8_t k = 0; k < SNP_CONFIG_KEY_COUNT; k++) {
         c->v[k] = snp_config_default(k);
     }
@@ -28,35 +34,18 @@ void config_defaults(struct config *c)
 
 uint8_t config_image_byte(const struct config *c, uint16_t crc, uint8_t i)
 {
-    switch (i) {
-    case 0: return CONFIG_MAGIC0;
-    case 1: return CONFIG_MAGIC1;
-    case 2: return CONFIG_LAYOUT_VERSION;
-    case 3: return SNP_CONFIG_KEY_COUNT;
-    default: break;
+    if (i < CONFIG_DATA_BYTES) {
+        return ((const uint8_t *)c)[i];
     }
-    uint8_t j = (uint8_t)(i - CONFIG_HEADER_BYTES);
-    if (j < 4u * SNP_CONFIG_KEY_COUNT) {
-        return ((const uint8_t *)c->v)[j];
-    }
-    return (j == 4u * SNP_CONFIG_KEY_COUNT) ? (uint8_t)crc : (uint8_t)(crc >> 8);
+    return (i == CONFIG_DATA_BYTES) ? (uint8_t)crc : (uint8_t)(crc >> 8);
 }
 
 /* CRC of the image's data bytes as EEPROM holds them now (boot check, and the writer's last step). */
 static uint16_t eeprom_data_crc(void)
 {
     uint16_t crc = 0xFFFFu;
-    for (uint8_t i = 0; i < CONFIG_IMAGE_BYTES - 2u; i++) {
+    for (uint8_t i = 0; i < CONFIG_DATA_BYTES; i++) {
         crc = snp_crc16_update(crc, hal_eeprom_read((uint16_t)(CONFIG_EEPROM_ADDR + i)));
-    }
-    return crc;
-}
-
-uint16_t config_image_crc(const struct config *c)
-{
-    uint16_t crc = 0xFFFFu;
-    for (uint8_t i = 0; i < CONFIG_IMAGE_BYTES - 2u; i++) {
-        crc = snp_crc16_update(crc, config_image_byte(c, 0, i));
     }
     return crc;
 }
@@ -65,10 +54,10 @@ uint16_t config_image_crc(const struct config *c)
 __attribute__((noinline)) uint8_t config_load(struct config *c)
 {
     c = OPAQUE(c); /* field access by displacement: see opaque.h (measured) */
-    uint8_t hdr[CONFIG_HEADER_BYTES];
-    for (uint8_t i = 0; i < CONFIG_HEADER_BYTES; i++) {
-        hdr[i] = hal_eeprom_read((uint16_t)(CONFIG_EEPROM_ADDR + i));
+    for (uint8_t i = 0; i < CONFIG_DATA_BYTES; i++) {
+        ((uint8_t *)c)[i] = hal_eeprom_read((uint16_t)(CONFIG_EEPROM_ADDR + i));
     }
+    const uint8_t *hdr = c->hdr;
     uint8_t status = CONFIG_LOAD_OK;
     if (hdr[0] == 0xFFu && hdr[1] == 0xFFu) {
         status = CONFIG_LOAD_BLANK;
@@ -78,9 +67,6 @@ __attribute__((noinline)) uint8_t config_load(struct config *c)
         status = CONFIG_LOAD_OLD_LAYOUT;
     }
     if (status == CONFIG_LOAD_OK) {
-        for (uint8_t i = 0; i < 4u * SNP_CONFIG_KEY_COUNT; i++) {
-            ((uint8_t *)c->v)[i] = hal_eeprom_read((uint16_t)(CONFIG_EEPROM_ADDR + CONFIG_HEADER_BYTES + i));
-        }
         uint16_t crc = eeprom_data_crc();
         uint16_t got = (uint16_t)(hal_eeprom_read(CONFIG_EEPROM_ADDR + CONFIG_IMAGE_BYTES - 2u) |
                                   ((uint16_t)hal_eeprom_read(CONFIG_EEPROM_ADDR + CONFIG_IMAGE_BYTES - 1u) << 8));
@@ -161,7 +147,7 @@ uint8_t config_save_poll(struct config_writer *w, const struct config *c)
     if (!w->active || !hal_eeprom_ready()) {
         return 0;
     }
-    const uint8_t data_end = CONFIG_IMAGE_BYTES - 2u;
+    const uint8_t data_end = CONFIG_DATA_BYTES;
     if (!w->crc_phase) {
         while (w->next < data_end) {
             uint8_t want = config_image_byte(c, 0, w->next);

@@ -16,7 +16,8 @@ extern "C" {
 #define CONFIG_MAGIC1 0x4Eu
 #define CONFIG_LAYOUT_VERSION 1u
 #define CONFIG_HEADER_BYTES 4u
-#define CONFIG_IMAGE_BYTES (CONFIG_HEADER_BYTES + 4u * SNP_CONFIG_KEY_COUNT + 2u)
+#define CONFIG_DATA_BYTES (CONFIG_HEADER_BYTES + 4u * SNP_CONFIG_KEY_COUNT) /* = sizeof(struct config) */
+#define CONFIG_IMAGE_BYTES (CONFIG_DATA_BYTES + 2u)
 #define CONFIG_EEPROM_ADDR 0u
 
 /* Outcome of config_load; also the CONFIG_CORRUPT fault detail. */
@@ -26,7 +27,10 @@ extern "C" {
 #define CONFIG_LOAD_BLANK 3u
 #define CONFIG_LOAD_INCONSISTENT 4u
 
+/* The header is kept in RAM too, so the image's data bytes are this struct's bytes: the loader
+ * reads them in one loop and the writer compares them by index. */
 struct config {
+    uint8_t hdr[CONFIG_HEADER_BYTES];
     int32_t v[SNP_CONFIG_KEY_COUNT];
 };
 
@@ -53,7 +57,7 @@ uint8_t config_consistent(const struct config *c);
 /* The vibrator pin is a PWM pin of this board, the RATE pin collides with nothing. */
 uint8_t config_pins_ok(const struct config *c);
 
-uint16_t config_image_crc(const struct config *c);
+/* Byte i of the EEPROM image (header, values, then crc). */
 uint8_t config_image_byte(const struct config *c, uint16_t crc, uint8_t i);
 
 void config_save_start(struct config_writer *w, const struct config *c);
