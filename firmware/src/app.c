@@ -66,7 +66,7 @@ __attribute__((noinline)) void app_init(struct app *a)
                config_u16(&a->cfg, SNP_CONFIG_KEY_STALE_SAMPLE_TIMEOUT_S), 0 /* now_ms */);
     app_apply_all_config(a); /* servo limits, vibrator pin, unplug timeout, RATE pin */
     a->announce_due = 1;
-    a->ms_base_us = a->now_us;
+    a->ms_base_us = (uint16_t)a->now_us;
 
     /* Boot report: reset cause and config state become fault events (after the announce). */
     if (a->reset_flags & SNP_RESET_FLAGS_WATCHDOG) {
@@ -173,8 +173,9 @@ void app_poll(struct app *a)
     uint32_t now_us = hal_micros(); /* a register copy: a->now_us would be reloaded after each call */
     a->now_us = now_us;
     /* whole milliseconds since the last count: exact and wrap-safe (the us clock wraps at 2^32,
-     * which is no multiple of 1000) */
-    while (now_us - a->ms_base_us >= 1000u) {
+     * which is no multiple of 1000). On the low 16 bits of the us clock (2^32 is a multiple of
+     * 2^16), which is exact while one loop takes < 65 ms; nothing in it waits (< 1 ms). */
+    while ((uint16_t)((uint16_t)now_us - a->ms_base_us) >= 1000u) {
         a->ms_base_us += 1000u;
         a->now_ms++;
     }

@@ -31,7 +31,7 @@ struct app {
     struct vibrator vib;
     struct servo servo;
     uint32_t now_us;
-    uint32_t ms_base_us;   /* board time of the last whole millisecond counted into now_ms */
+    uint16_t ms_base_us;   /* low 16 bits of the board time of the last whole ms counted into now_ms */
     uint16_t now_ms;       /* 16-bit millisecond clock for timeouts (wrap-safe differences) */
     uint16_t host_seen_ms;
     uint16_t hb_sent_ms;
