@@ -171,6 +171,23 @@ static uint8_t spread_phase_index(uint8_t state)
     return (uint8_t)(state - SNP_GRIPPER_STATE_SPREAD_OPEN);
 }
 
+/* The profile up to now_ms, written to the servo, with the spread's bookkeeping (the running
+ * phase's duration and the widest aperture so far); returns advance()'s verdict. One path for
+ * the task and for stop. */
+/* noinline: two callers */
+__attribute__((noinline)) static uint8_t step(struct gripper *g, const struct config *c, struct servo *s, uint16_t now_ms)
+{
+    uint8_t seg_done = advance(g, now_ms);
+    g->limit = servo_write_ticks(s, calib_ticks(c, g->pos));
+    if (g->state != SNP_GRIPPER_STATE_MOVING) {
+        g->sp.phase_ms[spread_phase_index(g->state)] = g->ph_ms;
+        if (g->pos > g->sp.max_reached) {
+            g->sp.max_reached = g->pos;
+        }
+    }
+    return seg_done;
+}
+
 void gripper_stop(struct gripper *g, const struct config *c, struct servo *s, uint16_t now_ms)
 {
     if (!gripper_busy(g)) {
@@ -179,37 +196,18 @@ void gripper_stop(struct gripper *g, const struct config *c, struct servo *s, ui
         }
         return;
     }
-    (void)advance(g, now_ms);
-    if (g->state != SNP_GRIPPER_STATE_MOVING) {
-        g->sp.phase_ms[spread_phase_index(g->state)] = g->ph_ms;
-        if (g->pos > g->sp.max_reached) {
-            g->sp.max_reached = g->pos;
-        }
-    }
-    /* The servo holds the aperture reached at this instant. */
-    if (servo_write_ticks(s, calib_ticks(c, g->pos))) {
-        g->limit = 1;
-    }
+    (void)step(g, c, s, now_ms); /* the servo holds the aperture reached at this instant */
     finish(g, c, 0, SNP_GRIPPER_STATE_STOPPED);
 }
 
 void gripper_task(struct gripper *g, const struct config *c, struct servo *s, uint16_t now_ms)
 {
     c = OPAQUE(c); /* field access by displacement: see opaque.h (measured) */
-    if (!gripper_busy(g) || now_ms == g->last_ms) {
+    if (!gripper_busy(g) || now_ms == g->last_ms || !step(g, c, s, now_ms)) {
         return;
-    }
-    uint8_t seg_done = advance(g, now_ms);
-    g->limit = servo_write_ticks(s, calib_ticks(c, g->pos));
-    if (!seg_done) {
-        return;
-    }
-    if (g->state != SNP_GRIPPER_STATE_MOVING) {
-        g->sp.phase_ms[spread_phase_index(g->state)] = g->ph_ms;
     }
     switch (g->state) {
     case SNP_GRIPPER_STATE_SPREAD_OPEN:
-        g->sp.max_reached = g->pos;
         g->sp.reached_max = 1;
         phase_start(g, c, SNP_SPREAD_PHASE_DWELL, SNP_GRIPPER_STATE_SPREAD_DWELL);
         segment(g, g->pos, 0, g->sp_dwell_ms);
