@@ -59,10 +59,7 @@ uint8_t snp_frame_encode(uint8_t *out, uint8_t cap, uint8_t seq, uint8_t msg_id,
 
 void snp_decoder_init(snp_decoder_t *d)
 {
-    d->len = 0;
     d->wire_len = 0;
-    d->run = 0;
-    d->code = 0;
     d->flags = 0;
 }
 
@@ -81,32 +78,42 @@ static snp_dec_status_t dec_error(snp_decoder_t *d, uint8_t code, snp_frame_t *o
 /* A delimiter arrived: judge the chunk in a fixed order (length, COBS, size, CRC). */
 static snp_dec_status_t dec_end(snp_decoder_t *d, snp_frame_t *out)
 {
-    uint8_t wire_len = d->wire_len, len = d->len, run = d->run;
-    d->len = 0;
+    uint8_t n = d->wire_len;
     d->wire_len = 0;
-    d->run = 0;
-    d->code = 0;
-    if (wire_len == 0u) {
+    if (n == 0u) {
         return SNP_DEC_NONE; /* idle delimiter */
     }
-    if (wire_len > SNP_MAX_COBS) {
+    if (n > SNP_MAX_COBS) {
         return dec_error(d, SNP_ERR_TOO_LONG, out);
     }
-    if (run != 0u) {
-        return dec_error(d, SNP_ERR_BAD_COBS, out);
+    /* COBS in place: each block is a code byte, code - 1 data bytes, and an implied zero unless
+     * the code is 0xFF or the block is the last one */
+    uint8_t *b = d->buf;
+    uint8_t i = 0, len = 0;
+    while (i < n) {
+        uint8_t code = b[i++];
+        if ((uint8_t)(code - 1u) > (uint8_t)(n - i)) {
+            return dec_error(d, SNP_ERR_BAD_COBS, out); /* the block runs past the delimiter */
+        }
+        for (uint8_t k = 1; k < code; k++) {
+            b[len++] = b[i++];
+        }
+        if (code != 0xFFu && i < n) {
+            b[len++] = 0u;
+        }
     }
     if (len < SNP_HEADER_BYTES + SNP_CRC_BYTES) {
         return dec_error(d, SNP_ERR_SHORT_FRAME, out);
     }
     uint8_t body = (uint8_t)(len - SNP_CRC_BYTES);
-    uint16_t got = (uint16_t)(d->buf[body] | ((uint16_t)d->buf[body + 1u] << 8));
-    if (snp_crc16(d->buf, body) != got) {
+    uint16_t got = (uint16_t)(b[body] | ((uint16_t)b[body + 1u] << 8));
+    if (snp_crc16(b, body) != got) {
         return dec_error(d, SNP_ERR_BAD_CRC, out);
     }
     d->flags &= (uint8_t)~SNP_DECF_EPISODE;
-    out->seq = d->buf[0];
-    out->msg_id = d->buf[1];
-    out->payload = d->buf + SNP_HEADER_BYTES;
+    out->seq = b[0];
+    out->msg_id = b[1];
+    out->payload = b + SNP_HEADER_BYTES;
     out->len = (uint8_t)(body - SNP_HEADER_BYTES);
     out->error = SNP_ERR_OK;
     return SNP_DEC_FRAME;
@@ -117,23 +124,12 @@ snp_dec_status_t snp_decoder_feed(snp_decoder_t *d, uint8_t byte, snp_frame_t *o
     if (byte == 0u) {
         return dec_end(d, out);
     }
-    if (d->wire_len > SNP_MAX_COBS) {
-        return SNP_DEC_NONE; /* overlong: discard until the delimiter */
-    }
-    d->wire_len++;
-    if (d->wire_len > SNP_MAX_COBS) {
-        return SNP_DEC_NONE;
-    }
-    if (d->run == 0u) {
-        /* a code byte; the previous block (if any, and shorter than 254) implied a zero */
-        if (d->wire_len > 1u && d->code != 0xFFu) {
-            d->buf[d->len++] = 0u;
+    uint8_t n = d->wire_len;
+    if (n <= SNP_MAX_COBS) { /* beyond: overlong, discarded until the delimiter */
+        if (n < SNP_MAX_COBS) {
+            d->buf[n] = byte;
         }
-        d->code = byte;
-        d->run = (uint8_t)(byte - 1u);
-    } else {
-        d->buf[d->len++] = byte;
-        d->run--;
+        d->wire_len = (uint8_t)(n + 1u);
     }
     return SNP_DEC_NONE;
 }

@@ -88,13 +88,12 @@ typedef struct {
     const uint8_t *payload; /* points into the decoder: valid until the next feed */
 } snp_frame_t;
 
-/* 67 bytes. Resync: every 0x00 ends a frame, so damage costs only the frame it hits. */
+/* 65 bytes. Resync: every 0x00 ends a frame, so damage costs only the frame it hits. The wire
+ * bytes are kept as they come and COBS-decoded in place at the delimiter (the decoded frame is
+ * never longer than its encoding, so the write position never passes the read position). */
 typedef struct {
-    uint8_t buf[SNP_MAX_RAW];
-    uint8_t len;      /* decoded bytes in buf */
-    uint8_t wire_len; /* encoded bytes since the last delimiter */
-    uint8_t run;      /* bytes left in the current COBS block */
-    uint8_t code;     /* current COBS block code */
+    uint8_t buf[SNP_MAX_COBS];
+    uint8_t wire_len; /* encoded bytes since the last delimiter (SNP_MAX_COBS + 1: overlong) */
     uint8_t flags;    /* SNP_DECF_* */
 } snp_decoder_t;
 
