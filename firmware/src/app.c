@@ -83,12 +83,19 @@ __attribute__((noinline)) void app_init(struct app *a)
     hal_wdt_start();
 }
 
-void app_enter_safe_state(struct app *a)
+void app_halt(struct app *a)
 {
     vibrator_stop(&a->vib, a->now_ms);
     gripper_stop(&a->grip, &a->cfg, &a->servo, a->now_ms);
-    a->grip.state = SNP_GRIPPER_STATE_FAULTED;
+    if (a->safe) {
+        a->grip.state = SNP_GRIPPER_STATE_FAULTED;
+    }
+}
+
+void app_enter_safe_state(struct app *a)
+{
     a->safe = 1;
+    app_halt(a);
 }
 
 /* noinline (called once): out of app_poll its register pressure is its own (-42 B of flash) */

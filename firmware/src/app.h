@@ -60,6 +60,8 @@ void app_send_events(struct app *a);                         /* events.c */
 void app_apply_config(struct app *a, uint8_t key);           /* app.c */
 void app_apply_all_config(struct app *a);                    /* app.c: every key, as at boot */
 void app_enter_safe_state(struct app *a);                    /* app.c */
+/* Vibrator off, motion halted holding position (FAULTED in the safe state): stop's action. */
+void app_halt(struct app *a);                                /* app.c */
 
 #ifdef __cplusplus
 }

@@ -78,11 +78,7 @@ static uint8_t cmd_spread(struct app *a, const snp_frame_t *f)
 static uint8_t cmd_stop(struct app *a, const snp_frame_t *f)
 {
     (void)f;
-    vibrator_stop(&a->vib, a->now_ms);
-    gripper_stop(&a->grip, &a->cfg, &a->servo, a->now_ms);
-    if (a->safe) {
-        a->grip.state = SNP_GRIPPER_STATE_FAULTED;
-    }
+    app_halt(a);
     return SNP_ERR_OK;
 }
 

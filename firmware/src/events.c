@@ -9,6 +9,7 @@
 #include "calib.h"
 #include "hal.h"
 #include "opaque.h"
+#include "rom.h"
 
 static uint8_t send_announce(struct app *a)
 {
@@ -58,33 +59,29 @@ _Static_assert(sizeof(struct gripper_done) == SNP_MSG_MOVE_DONE_MIN_LEN &&
                    sizeof(struct gripper_spread_done) == SNP_MSG_SPREAD_DONE_MIN_LEN,
                "gripper event structs are the wire payloads");
 
+/* Gripper events, one row per GRIPPER_EV_* bit: message id, where its payload lies in struct
+ * gripper, its length. */
+#define GEV(id, field) {SNP_MSG_##id, offsetof(struct gripper, field), SNP_MSG_##id##_MIN_LEN}
+static const struct gripper_event {
+    uint8_t id, at, len;
+} gripper_events[GRIPPER_EV_COUNT] ROM = {
+    GEV(SPREAD_PHASE_EVENT, phase[0]), GEV(SPREAD_PHASE_EVENT, phase[1]), GEV(SPREAD_PHASE_EVENT, phase[2]),
+    GEV(SPREAD_DONE, sp), GEV(MOVE_DONE, done),
+};
+#undef GEV
+_Static_assert(GRIPPER_EV_PHASE_OPEN == 1u && GRIPPER_EV_MOVE_DONE == 1u << (GRIPPER_EV_COUNT - 1u),
+               "one row per event bit, in sending order");
+
 /* Gripper events in order (spread phases, spread_done, move_done), each one block of bytes. */
 static uint8_t send_gripper(struct app *a)
 {
-    a = OPAQUE(a); /* field access by displacement: see opaque.h (measured) */
     struct gripper *g = OPAQUE(&a->grip);
-    const uint8_t phases = GRIPPER_EV_PHASE_OPEN | GRIPPER_EV_PHASE_DWELL | GRIPPER_EV_PHASE_CLOSE;
-    while (g->ev & (phases | GRIPPER_EV_SPREAD_DONE | GRIPPER_EV_MOVE_DONE)) {
-        uint8_t bit, id, n;
-        const void *p;
-        if (g->ev & phases) {
-            uint8_t ph = (g->ev & GRIPPER_EV_PHASE_OPEN) ? 0u : (g->ev & GRIPPER_EV_PHASE_DWELL) ? 1u : 2u;
-            p = &g->phase[ph];
-            n = sizeof g->phase[ph];
-            id = SNP_MSG_SPREAD_PHASE_EVENT;
-            bit = (uint8_t)(GRIPPER_EV_PHASE_OPEN << ph);
-        } else if (g->ev & GRIPPER_EV_SPREAD_DONE) {
-            p = &g->sp;
-            n = sizeof g->sp;
-            id = SNP_MSG_SPREAD_DONE;
-            bit = GRIPPER_EV_SPREAD_DONE;
-        } else {
-            p = &g->done;
-            n = sizeof g->done;
-            id = SNP_MSG_MOVE_DONE;
-            bit = GRIPPER_EV_MOVE_DONE;
+    const struct gripper_event *e = gripper_events;
+    for (uint8_t bit = 1; bit < (1u << GRIPPER_EV_COUNT); bit = (uint8_t)(bit << 1), e++) {
+        if (!(g->ev & bit)) {
+            continue;
         }
-        if (!send_block(id, p, n)) {
+        if (!send_block(rom_read_byte(&e->id), (const uint8_t *)g + rom_read_byte(&e->at), rom_read_byte(&e->len))) {
             return 0;
         }
         g->ev &= (uint8_t)~bit;
