@@ -98,42 +98,49 @@ void app_enter_safe_state(struct app *a)
     app_halt(a);
 }
 
+_Static_assert(HX711_EV_NOT_READY == SNP_FAULT_BIT(SNP_FAULT_CODE_HX711_NOT_READY) &&
+                   HX711_EV_UNPLUGGED == SNP_FAULT_BIT(SNP_FAULT_CODE_HX711_UNPLUGGED) &&
+                   HX711_EV_DESYNC_FATAL == SNP_FAULT_BIT(SNP_FAULT_CODE_HX711_DESYNC) &&
+                   HX711_EV_SATURATED == SNP_FAULT_BIT(SNP_FAULT_CODE_HX711_SATURATED) &&
+                   HX711_EV_STALE == SNP_FAULT_BIT(SNP_FAULT_CODE_STALE_SAMPLE),
+               "HX711 fault events are their fault codes' bits");
+
 /* noinline (called once): out of app_poll its register pressure is its own (-42 B of flash) */
 __attribute__((noinline)) static void scale_task(struct app *a)
 {
     uint8_t ev = hx711_poll(OPAQUE(&a->hx), a->now_ms, (uint16_t)a->now_us);
     struct faults *f = &a->faults;
-    int32_t quiet_us = (int32_t)(uint16_t)(a->now_ms - a->hx.t_last_ms) * 1000; /* detail of the no-data faults */
     if (ev & HX711_EV_SAMPLE) {
         fault_resolve_mask(f, SNP_FAULT_BIT(SNP_FAULT_CODE_HX711_NOT_READY) | SNP_FAULT_BIT(SNP_FAULT_CODE_HX711_UNPLUGGED) |
-                                  SNP_FAULT_BIT(SNP_FAULT_CODE_HX711_DESYNC));
-        uint8_t sat = (ev & HX711_EV_SATURATED) != 0u;
-        if (sat) {
-            raise(a, SNP_FAULT_CODE_HX711_SATURATED, 0, a->hx.value);
-        } else {
-            fault_resolve(f, SNP_FAULT_CODE_HX711_SATURATED);
-        }
+                                  SNP_FAULT_BIT(SNP_FAULT_CODE_HX711_DESYNC) |
+                                  ((ev & HX711_EV_SATURATED) ? 0u : SNP_FAULT_BIT(SNP_FAULT_CODE_HX711_SATURATED)) |
+                                  (!(ev & (HX711_EV_STALE | HX711_EV_RATE)) && a->hx.win_n == 1u
+                                       ? SNP_FAULT_BIT(SNP_FAULT_CODE_STALE_SAMPLE) /* a clean rate window clears it */
+                                       : 0u));
         struct scale *sc = OPAQUE(&a->scale);
-        if (scale_sample(sc, a->hx.value, a->now_us, sat)) { /* sampled at this loop */
-            a->scale_done_due = 1;
-            if (sc->res_op == SCALE_OP_TARE && sc->op_status == SNP_ERR_OK) {
-                a->cfg.v[SNP_CONFIG_KEY_LOADCELL_OFFSET_COUNTS] = sc->res_value; /* RAM only: EEPROM wear */
+        if (scale_sample(sc, a->hx.value, a->now_us, (ev & HX711_EV_SATURATED) != 0u)) { /* sampled at this loop */
+            if (sc->op_status == SNP_ERR_OK && sc->res_op == SCALE_OP_CALIBRATE) {
+                /* persist first: calibrate_done means "stored, survives power-off"; it is sent when
+                 * the writer is done (app_poll) */
+                a->cfg.v[SNP_CONFIG_KEY_LOADCELL_COUNTS_PER_G] = sc->res_value;
+                a->cfg.v[SNP_CONFIG_KEY_LOADCELL_OFFSET_COUNTS] = sc->op_offset;
+                config_save_start(&a->writer, &a->cfg);
+                a->cal_save = 1;
+            } else {
+                if (sc->op_status == SNP_ERR_OK) {
+                    a->cfg.v[SNP_CONFIG_KEY_LOADCELL_OFFSET_COUNTS] = sc->res_value; /* tare: RAM only (EEPROM wear) */
+                }
+                a->scale_done_due = 1;
             }
         }
     }
-    if (ev & (HX711_EV_STALE | HX711_EV_RATE)) {
-        raise(a, SNP_FAULT_CODE_STALE_SAMPLE, 0, a->hx.detail);
-    } else if ((ev & HX711_EV_SAMPLE) && a->hx.win_n == 1u) {
-        fault_resolve(f, SNP_FAULT_CODE_STALE_SAMPLE); /* a clean rate window clears it */
-    }
-    if (ev & HX711_EV_NOT_READY) {
-        raise(a, SNP_FAULT_CODE_HX711_NOT_READY, 0, quiet_us);
-    }
-    if (ev & HX711_EV_UNPLUGGED) {
-        raise(a, SNP_FAULT_CODE_HX711_UNPLUGGED, 1, quiet_us);
-    }
-    if (ev & HX711_EV_DESYNC_FATAL) {
-        raise(a, SNP_FAULT_CODE_HX711_DESYNC, 1, (int32_t)a->hx.desync_run);
+    /* the fault events, in code order (the exclusive groups: no data; desync; sample, stale) */
+    uint8_t codes = (uint8_t)((ev & HX711_EV_FAULTS) | ((ev & HX711_EV_RATE) ? HX711_EV_STALE : 0u));
+    for (uint8_t code = 0; codes != 0u; code++, codes >>= 1) {
+        if (codes & 1u) {
+            raise(a, code, code == SNP_FAULT_CODE_HX711_UNPLUGGED || code == SNP_FAULT_CODE_HX711_DESYNC,
+                  code == SNP_FAULT_CODE_HX711_SATURATED ? a->hx.value : a->hx.detail);
+        }
     }
     if (ev & (HX711_EV_UNPLUGGED | HX711_EV_DESYNC_FATAL)) {
         if (scale_abort(&a->scale, SNP_ERR_FAULTED)) {

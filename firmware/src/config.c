@@ -147,32 +147,25 @@ uint8_t config_save_poll(struct config_writer *w, const struct config *c)
     if (!w->active || !hal_eeprom_ready()) {
         return 0;
     }
-    const uint8_t data_end = CONFIG_DATA_BYTES;
-    if (!w->crc_phase) {
-        while (w->next < data_end) {
-            uint8_t want = config_image_byte(c, 0, w->next);
-            uint16_t addr = (uint16_t)(CONFIG_EEPROM_ADDR + w->next);
-            w->next++;
-            if (hal_eeprom_read(addr) != want) {
-                hal_eeprom_write(addr, want); /* at most one 3.4 ms write started per call */
-                w->dirty = 1;
+    for (;;) {
+        if (w->next == CONFIG_DATA_BYTES && !w->crc_phase) {
+            if (w->dirty) { /* a pass that wrote: another one, until one finds nothing to write */
+                w->dirty = 0;
+                w->next = 0;
                 return 0;
             }
+            w->crc = eeprom_data_crc();
+            w->crc_phase = 1;
         }
-        w->next = 0;
-        if (w->dirty) {
-            w->dirty = 0;
-            return 0;
+        if (w->next == CONFIG_IMAGE_BYTES) {
+            break;
         }
-        w->crc = eeprom_data_crc();
-        w->crc_phase = 1;
-    }
-    while (w->next < 2u) {
-        uint8_t want = w->next ? (uint8_t)(w->crc >> 8) : (uint8_t)w->crc;
-        uint16_t addr = (uint16_t)(CONFIG_EEPROM_ADDR + data_end + w->next);
+        uint8_t want = config_image_byte(c, w->crc, w->next);
+        uint16_t addr = (uint16_t)(CONFIG_EEPROM_ADDR + w->next);
         w->next++;
         if (hal_eeprom_read(addr) != want) {
-            hal_eeprom_write(addr, want);
+            hal_eeprom_write(addr, want); /* at most one 3.4 ms write started per call */
+            w->dirty = 1;
             return 0;
         }
     }

@@ -109,38 +109,23 @@ _Static_assert(SNP_MSG_TARE_DONE_MIN_LEN == 9u && SNP_MSG_CALIBRATE_DONE_MIN_LEN
                    offsetof(struct scale, res_value) == offsetof(struct scale, op_status) + 1u &&
                    offsetof(struct scale, res_noise) == offsetof(struct scale, op_status) + 5u &&
                    offsetof(struct scale, res_n) == offsetof(struct scale, op_status) + 7u,
-               "tare_done = calibrate_done's status, i32 value, plus u16 noise before n_samples");
+               "tare_done = status, i32 value, u16 noise, n_samples; calibrate_done = status, i32 value, "
+               "n_samples (in the noise slot)");
 
+/* tare_done / calibrate_done, one block from the scale's result fields (a calibration is in
+ * EEPROM by now: scale_task started the writer, app_poll flagged its end). */
 static uint8_t send_scale_result(struct app *a)
 {
-    a = OPAQUE(a); /* field access by displacement: see opaque.h (measured) */
     struct scale *s = &a->scale;
     if (!a->scale_done_due) {
         return 1;
     }
     uint8_t tare = s->res_op == SCALE_OP_TARE;
-    if (!tare && s->op_status == SNP_ERR_OK && a->cal_save == 0u) {
-        /* persist first: calibrate_done means "stored, survives power-off" */
-        a->cfg.v[SNP_CONFIG_KEY_LOADCELL_COUNTS_PER_G] = s->res_value;
-        a->cfg.v[SNP_CONFIG_KEY_LOADCELL_OFFSET_COUNTS] = s->op_offset;
-        config_save_start(&a->writer, &a->cfg);
-        a->cal_save = 1;
-        a->scale_done_due = 0;
-        return 1;
-    }
-    /* one frame for both replies: status, value, (tare: noise), n_samples */
-    if (!link_begin(tare ? SNP_MSG_TARE_DONE : SNP_MSG_CALIBRATE_DONE,
+    if (!send_block(tare ? SNP_MSG_TARE_DONE : SNP_MSG_CALIBRATE_DONE, &s->op_status,
                     tare ? SNP_MSG_TARE_DONE_MIN_LEN : SNP_MSG_CALIBRATE_DONE_MIN_LEN)) {
         return 0;
     }
-    link_bytes(&s->op_status, tare ? 9u : 5u); /* status, value, (tare: noise, n) */
-    if (!tare) {
-        link_bytes(&s->res_n, 2);
-    }
-    link_end();
-    if (!tare) {
-        a->cal_save = 0;
-    }
+    a->cal_save = 0;
     a->scale_done_due = 0;
     return 1;
 }

@@ -9,8 +9,18 @@ void fault_init(struct faults *f)
     f->latched = 0;
     f->present = 0;
     f->head = 0;
+    f->tail = 0;
     f->count = 0;
 }
+
+/* The ring's next byte offset. */
+static uint8_t next_slot(uint8_t at)
+{
+    at = (uint8_t)(at + sizeof(struct fault_event));
+    return at == sizeof(((struct faults *)0)->q) ? 0u : at;
+}
+
+static struct fault_event *slot(struct faults *f, uint8_t at) { return (struct fault_event *)((uint8_t *)f->q + at); }
 
 void fault_raise(struct faults *f, uint8_t code, uint8_t latch, int32_t detail, uint32_t now_us)
 {
@@ -26,10 +36,11 @@ void fault_raise(struct faults *f, uint8_t code, uint8_t latch, int32_t detail, 
         f->latched |= bit;
     }
     if (f->count == FAULT_QUEUE) { /* full: the oldest detail is dropped, its bit is still in the mask */
-        f->head = (uint8_t)((f->head + 1u) & (FAULT_QUEUE - 1u));
+        f->head = next_slot(f->head);
         f->count--;
     }
-    struct fault_event *e = &f->q[(f->head + f->count) & (FAULT_QUEUE - 1u)];
+    struct fault_event *e = slot(f, f->tail);
+    f->tail = next_slot(f->tail);
     e->code = code;
     e->latched = latching;
     e->detail = detail;
@@ -59,13 +70,13 @@ uint8_t fault_safe_state(const struct faults *f) { return f->latched != 0u; }
 
 struct fault_event *fault_peek(struct faults *f)
 {
-    return f->count ? &f->q[f->head] : 0;
+    return f->count ? slot(f, f->head) : 0;
 }
 
 void fault_pop(struct faults *f)
 {
     if (f->count) {
-        f->head = (uint8_t)((f->head + 1u) & (FAULT_QUEUE - 1u));
+        f->head = next_slot(f->head);
         f->count--;
     }
 }

@@ -28,7 +28,7 @@ struct faults {
     uint16_t active;  /* bits shown to the host: latched ones and present non-latching ones */
     uint16_t latched; /* stays set until clear_fault */
     uint16_t present; /* the cause is still there (clear_fault refuses these) */
-    uint8_t head, count;
+    uint8_t head, tail, count; /* head, tail: byte offsets into q (no index multiplies) */
     struct fault_event q[FAULT_QUEUE];
 };
 

@@ -109,6 +109,9 @@ static uint8_t check_timeouts(struct hx711 *h, uint16_t now_ms)
         h->unplugged = 1;
         ev |= HX711_EV_UNPLUGGED;
     }
+    if (ev) {
+        h->detail = (int32_t)(uint16_t)(now_ms - h->t_last_ms) * 1000; /* settling included */
+    }
     return ev;
 }
 
@@ -168,6 +171,7 @@ __attribute__((noinline)) uint8_t hx711_poll(struct hx711 *h, uint16_t now_ms, u
         hal_hx711_sck(1);
         enter(h, HX711_RESETTING, now_ms);
         h->t_reset_us = now_us16;
+        h->detail = h->desync_run;
         return (uint8_t)(HX711_EV_DESYNC | (h->desync_run >= HX711_DESYNC_FATAL ? HX711_EV_DESYNC_FATAL : 0u));
     }
     h->desync_run = 0;

@@ -24,15 +24,17 @@ extern "C" {
 #define HX711_SAT_HIGH 0x7FFFFFL
 #define HX711_SAT_LOW (-0x800000L)
 
-/* hx711_poll() result bits */
-#define HX711_EV_SAMPLE 0x01u       /* h->value holds a new sample, taken at this poll */
-#define HX711_EV_SATURATED 0x02u    /* that sample is at full scale */
-#define HX711_EV_DESYNC 0x04u       /* DOUT low after the gain pulses: sample dropped, chip reset */
-#define HX711_EV_DESYNC_FATAL 0x08u /* HX711_DESYNC_FATAL in a row */
-#define HX711_EV_NOT_READY 0x10u    /* no data-ready for 2 periods (entered) */
-#define HX711_EV_UNPLUGGED 0x20u    /* no data-ready for the unplug timeout (entered) */
-#define HX711_EV_STALE 0x40u        /* gap since the previous sample > 1.5 periods; detail = gap us */
+/* hx711_poll() result bits. The five fault bits are 1 << their SNP_FAULT_CODE_* (the app
+ * raises them in one loop); h->detail is the fault detail of all but SATURATED (h->value). */
+#define HX711_EV_NOT_READY 0x01u    /* no data-ready for 2 periods (entered); detail = time without data, us */
+#define HX711_EV_UNPLUGGED 0x02u    /* no data-ready for the unplug timeout (entered); detail as NOT_READY */
+#define HX711_EV_DESYNC_FATAL 0x04u /* HX711_DESYNC_FATAL in a row; detail = desyncs in a row */
+#define HX711_EV_SATURATED 0x08u    /* the sample is at full scale */
+#define HX711_EV_STALE 0x10u        /* gap since the previous sample > 1.5 periods; detail = gap us */
+#define HX711_EV_SAMPLE 0x20u       /* h->value holds a new sample, taken at this poll */
+#define HX711_EV_DESYNC 0x40u       /* DOUT low after the gain pulses: sample dropped, chip reset */
 #define HX711_EV_RATE 0x80u         /* mean period over the window off by > 25 %; detail = mean us */
+#define HX711_EV_FAULTS 0x1Fu
 
 /* Times on the 16-bit millisecond clock (wrap-safe differences; the longest span, the unplug
  * timeout, is <= 10 s), except the 100 us reset hold on the low 16 bits of the us clock. */
@@ -52,7 +54,7 @@ struct hx711 { /* member order measured on the image (-8 B) */
     uint16_t win_t0_ms;
     uint16_t t_sample_ms;
     uint16_t t_reset_us; /* low 16 bits of the us clock at a desync reset */
-    int32_t detail;      /* for HX711_EV_STALE / HX711_EV_RATE, in us (ms resolution) */
+    int32_t detail;      /* of the fault events (see above); times in us with ms resolution */
 };
 
 void hx711_init(struct hx711 *h, uint8_t rate_sps, uint8_t gain_pulses, uint16_t unplug_ms, uint16_t now_ms);

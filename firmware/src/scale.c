@@ -93,6 +93,9 @@ __attribute__((noinline)) static uint8_t op_end(struct scale *s, uint8_t status)
 {
     s->res_op = s->op;
     s->res_n = s->op_got;
+    if (s->op == SCALE_OP_CALIBRATE) {
+        s->res_noise = s->op_got; /* calibrate_done has no noise field: n_samples follows the value */
+    }
     s->op_status = status;
     if (status != SNP_ERR_OK) {
         s->res_value = 0; /* the wire's value after an error */
