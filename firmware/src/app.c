@@ -130,7 +130,7 @@ __attribute__((noinline)) static void scale_task(struct app *a)
                 if (sc->op_status == SNP_ERR_OK) {
                     a->cfg.v[SNP_CONFIG_KEY_LOADCELL_OFFSET_COUNTS] = sc->res_value; /* tare: RAM only (EEPROM wear) */
                 }
-                a->scale_done_due = 1;
+                a->scale_done_due = sc->res_op;
             }
         }
     }
@@ -144,7 +144,7 @@ __attribute__((noinline)) static void scale_task(struct app *a)
     }
     if (ev & (HX711_EV_UNPLUGGED | HX711_EV_DESYNC_FATAL)) {
         if (scale_abort(&a->scale, SNP_ERR_FAULTED)) {
-            a->scale_done_due = 1;
+            a->scale_done_due = a->scale.res_op;
         }
     }
 }
@@ -210,9 +210,9 @@ void app_poll(struct app *a)
         a->safe = 0;
         a->grip.state = SNP_GRIPPER_STATE_STOPPED;
     }
-    if (config_save_poll(OPAQUE(&a->writer), &a->cfg) && a->cal_save == 1u) {
-        a->cal_save = 2;
-        a->scale_done_due = 1; /* calibration is in EEPROM: now report it */
+    if (config_save_poll(OPAQUE(&a->writer), &a->cfg) && a->cal_save) {
+        a->cal_save = 0;
+        a->scale_done_due = SCALE_OP_CALIBRATE; /* calibration is in EEPROM: now report it */
     }
     rx_task(a);
     app_send_events(a);

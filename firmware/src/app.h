@@ -39,8 +39,8 @@ struct app {
     uint8_t config_status;  /* CONFIG_LOAD_* at boot */
     uint8_t announce_due;
     uint8_t safe;           /* safe state entered for the current latched faults */
-    uint8_t cal_save;       /* calibration: 0 idle, 1 being written to EEPROM, 2 written */
-    uint8_t scale_done_due; /* tare_done / calibrate_done to send */
+    uint8_t cal_save;       /* a calibration is being written to EEPROM (its result waits) */
+    uint8_t scale_done_due; /* result to send: SCALE_OP_TARE (tare_done) or SCALE_OP_CALIBRATE */
     uint8_t hb_armed;       /* host heartbeat monitored (after identify) */
     struct config_writer writer;
     struct gripper grip;

@@ -128,7 +128,7 @@ static uint8_t cmd_scale_power(struct app *a, const snp_frame_t *f)
         return err;
     }
     if (!m.on && scale_abort(&a->scale, SNP_ERR_BAD_STATE)) {
-        a->scale_done_due = 1;
+        a->scale_done_due = a->scale.res_op;
     }
     hx711_power(&a->hx, m.on, a->now_ms);
     return SNP_ERR_OK;

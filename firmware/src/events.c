@@ -58,53 +58,9 @@ _Static_assert(sizeof(struct gripper_done) == SNP_MSG_MOVE_DONE_MIN_LEN &&
                    sizeof(struct gripper_phase) == SNP_MSG_SPREAD_PHASE_EVENT_MIN_LEN &&
                    sizeof(struct gripper_spread_done) == SNP_MSG_SPREAD_DONE_MIN_LEN,
                "gripper event structs are the wire payloads");
-
-/* Gripper events, one row per GRIPPER_EV_* bit: message id, where its payload lies in struct
- * gripper, its length. */
-#define GEV(id, field) {SNP_MSG_##id, offsetof(struct gripper, field), SNP_MSG_##id##_MIN_LEN}
-static const struct gripper_event {
-    uint8_t id, at, len;
-} gripper_events[GRIPPER_EV_COUNT] ROM = {
-    GEV(SPREAD_PHASE_EVENT, phase[0]), GEV(SPREAD_PHASE_EVENT, phase[1]), GEV(SPREAD_PHASE_EVENT, phase[2]),
-    GEV(SPREAD_DONE, sp), GEV(MOVE_DONE, done),
-};
-#undef GEV
-_Static_assert(GRIPPER_EV_PHASE_OPEN == 1u && GRIPPER_EV_MOVE_DONE == 1u << (GRIPPER_EV_COUNT - 1u),
-               "one row per event bit, in sending order");
-
-/* Gripper events in order (spread phases, spread_done, move_done), each one block of bytes. */
-static uint8_t send_gripper(struct app *a)
-{
-    struct gripper *g = OPAQUE(&a->grip);
-    const struct gripper_event *e = gripper_events;
-    for (uint8_t bit = 1; bit < (1u << GRIPPER_EV_COUNT); bit = (uint8_t)(bit << 1), e++) {
-        if (!(g->ev & bit)) {
-            continue;
-        }
-        if (!send_block(rom_read_byte(&e->id), (const uint8_t *)g + rom_read_byte(&e->at), rom_read_byte(&e->len))) {
-            return 0;
-        }
-        g->ev &= (uint8_t)~bit;
-    }
-    return 1;
-}
-
 _Static_assert(offsetof(struct vibrator, done_early) == offsetof(struct vibrator, done_ms) + 2u &&
                    SNP_MSG_VIBRATE_DONE_MIN_LEN == 3u,
                "vibrate_done is done_ms, done_early");
-
-static uint8_t send_vibrator(struct app *a)
-{
-    if (!a->vib.ev) {
-        return 1;
-    }
-    if (!send_block(SNP_MSG_VIBRATE_DONE, &a->vib.done_ms, SNP_MSG_VIBRATE_DONE_MIN_LEN)) { /* duration, stopped_early */
-        return 0;
-    }
-    a->vib.ev = 0;
-    return 1;
-}
-
 _Static_assert(SNP_MSG_TARE_DONE_MIN_LEN == 9u && SNP_MSG_CALIBRATE_DONE_MIN_LEN == 7u &&
                    offsetof(struct scale, res_value) == offsetof(struct scale, op_status) + 1u &&
                    offsetof(struct scale, res_noise) == offsetof(struct scale, op_status) + 5u &&
@@ -112,21 +68,41 @@ _Static_assert(SNP_MSG_TARE_DONE_MIN_LEN == 9u && SNP_MSG_CALIBRATE_DONE_MIN_LEN
                "tare_done = status, i32 value, u16 noise, n_samples; calibrate_done = status, i32 value, "
                "n_samples (in the noise slot)");
 
-/* tare_done / calibrate_done, one block from the scale's result fields (a calibration is in
- * EEPROM by now: scale_task started the writer, app_poll flagged its end). */
-static uint8_t send_scale_result(struct app *a)
+/* The events that are one block of struct app's bytes, in sending order: gripper (spread
+ * phases, spread_done, move_done), vibrator, tare/calibrate result. A row's event is due while
+ * its bit is set in its flag byte, which is cleared once the frame is out. (A calibration is in
+ * EEPROM before its result is flagged: scale_task starts the writer, app_poll flags its end.) */
+#define EV(flag, bit, id, field) \
+    {offsetof(struct app, flag), offsetof(struct app, field), bit, SNP_MSG_##id, SNP_MSG_##id##_MIN_LEN}
+static const struct block_event {
+    uint16_t flag, at;
+    uint8_t bit, id, len;
+} block_events[] ROM = {
+    EV(grip.ev, GRIPPER_EV_PHASE_OPEN, SPREAD_PHASE_EVENT, grip.phase[0]),
+    EV(grip.ev, GRIPPER_EV_PHASE_DWELL, SPREAD_PHASE_EVENT, grip.phase[1]),
+    EV(grip.ev, GRIPPER_EV_PHASE_CLOSE, SPREAD_PHASE_EVENT, grip.phase[2]),
+    EV(grip.ev, GRIPPER_EV_SPREAD_DONE, SPREAD_DONE, grip.sp),
+    EV(grip.ev, GRIPPER_EV_MOVE_DONE, MOVE_DONE, grip.done),
+    EV(vib.ev, 1u, VIBRATE_DONE, vib.done_ms),
+    EV(scale_done_due, SCALE_OP_TARE, TARE_DONE, scale.op_status),
+    EV(scale_done_due, SCALE_OP_CALIBRATE, CALIBRATE_DONE, scale.op_status),
+};
+#undef EV
+#define BLOCK_EVENTS (sizeof block_events / sizeof block_events[0])
+
+static uint8_t send_block_events(struct app *a)
 {
-    struct scale *s = &a->scale;
-    if (!a->scale_done_due) {
-        return 1;
+    for (const struct block_event *e = block_events; e != block_events + BLOCK_EVENTS; e++) {
+        uint8_t *flag = (uint8_t *)a + rom_read_word(&e->flag);
+        uint8_t bit = rom_read_byte(&e->bit);
+        if (!(*flag & bit)) {
+            continue;
+        }
+        if (!send_block(rom_read_byte(&e->id), (const uint8_t *)a + rom_read_word(&e->at), rom_read_byte(&e->len))) {
+            return 0;
+        }
+        *flag &= (uint8_t)~bit;
     }
-    uint8_t tare = s->res_op == SCALE_OP_TARE;
-    if (!send_block(tare ? SNP_MSG_TARE_DONE : SNP_MSG_CALIBRATE_DONE, &s->op_status,
-                    tare ? SNP_MSG_TARE_DONE_MIN_LEN : SNP_MSG_CALIBRATE_DONE_MIN_LEN)) {
-        return 0;
-    }
-    a->cal_save = 0;
-    a->scale_done_due = 0;
     return 1;
 }
 
@@ -182,7 +158,7 @@ void app_send_events(struct app *a)
             return;
         }
     }
-    if (send_gripper(a) && send_vibrator(a) && send_scale_result(a) && send_batch(a)) {
+    if (send_block_events(a) && send_batch(a)) {
         send_heartbeat(a);
     }
 }

@@ -17,13 +17,11 @@ extern "C" {
 #define GRIPPER_FIRST_MOVE_SETTLE_MS 500u
 
 /* Pending events (bit mask in struct gripper.ev). */
-/* In the order they are sent, lowest bit first (events.c). */
 #define GRIPPER_EV_PHASE_OPEN 0x01u /* bit (1 << phase) for phase OPEN, DWELL, CLOSE */
 #define GRIPPER_EV_PHASE_DWELL 0x02u
 #define GRIPPER_EV_PHASE_CLOSE 0x04u
 #define GRIPPER_EV_SPREAD_DONE 0x08u
 #define GRIPPER_EV_MOVE_DONE 0x10u
-#define GRIPPER_EV_COUNT 5u
 
 /* The event payloads as the wire has them (little-endian, packed: sizes asserted in events.c),
  * so that each event goes out as one block of bytes. ms: a duration or elapsed time, saturating. */
