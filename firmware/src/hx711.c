@@ -8,6 +8,8 @@
 /* Settling allowed in HX711_WAKING is 4 periods (p4_ms): the datasheet's 400 ms at 10 SPS,
  * 50 ms at 80 SPS after a reset. Every other threshold is a fraction or multiple of it. */
 #define HX711_STALE_MS(h) ((uint16_t)((h)->p4_ms * 3u / 8u)) /* 1.5 periods */
+/* 4 periods at 10 or 80 SPS (the only rates: the spec's enum), without a division routine */
+#define HX711_P4_MS(rate_sps) ((uint16_t)((rate_sps) == 10u ? 400u : 50u))
 
 /* noinline: three callers */
 __attribute__((noinline)) void hx711_set_unplug_timeout(struct hx711 *h, uint16_t unplug_ms)
@@ -39,7 +41,7 @@ void hx711_init(struct hx711 *h, uint8_t rate_sps, uint8_t gain_pulses, uint16_t
     *h = (struct hx711){0};
     hal_hx711_init();
     h->gain_pulses = gain_pulses;
-    h->p4_ms = (uint16_t)(4000u / rate_sps);
+    h->p4_ms = HX711_P4_MS(rate_sps);
     hx711_set_unplug_timeout(h, unplug_ms);
     wake(h, now_ms);
 }
@@ -47,7 +49,7 @@ void hx711_init(struct hx711 *h, uint8_t rate_sps, uint8_t gain_pulses, uint16_t
 void hx711_configure(struct hx711 *h, uint8_t rate_sps, uint8_t gain_pulses, uint16_t now_ms)
 {
     h = OPAQUE(h); /* field access by displacement: see opaque.h (measured) */
-    uint16_t p4_ms = (uint16_t)(4000u / rate_sps);
+    uint16_t p4_ms = HX711_P4_MS(rate_sps);
     if (gain_pulses != h->gain_pulses) {
         h->gain_pulses = gain_pulses;
         h->discard = 1; /* the conversion now in progress still uses the old gain */

@@ -45,7 +45,7 @@ uint8_t vibrator_start(struct vibrator *v, uint8_t duty_pct, uint16_t duration_m
     if (duty_pct == 0u || duration_ms == 0u) {
         return SNP_ERR_OK;
     }
-    v->duty = (uint8_t)(((uint16_t)duty_pct * 255u + 50u) / 100u);
+    v->duty = (uint8_t)(((uint32_t)duty_pct * 2611u + 530u) >> 10); /* = (pct x 255 + 50) / 100 for 0..100 */
     v->t0_ms = now_ms;
     v->dur_ms = duration_ms;
     v->on = 1;
