@@ -63,6 +63,11 @@ def create_item(client: int, shapes: tuple[int, int], item: ItemShape, spec: Mat
                       restitution=spec.restitution, rollingFriction=st.u(spec.rolling_mm),
                       spinningFriction=st.u(spec.rolling_mm),
                       physicsClientId=client)
+    if spec.kind == "herb":
+        # Friction anchors hold a resting contact where it is: without them a heap of
+        # branched stems at rocket's friction creeps in the solver at 5-25 mm/s and never
+        # rests (sim/README.md, "Herb heaps").
+        pb.changeDynamics(body, -1, frictionAnchor=1, physicsClientId=client)
     return body
 
 

@@ -19,6 +19,7 @@ import pybullet as pb
 
 from snp_sim.bodies import PlatformSpec, create_ground, create_item, create_platform, item_shapes
 from snp_sim.materials import ItemShape, MaterialSpec, pile_items
+from snp_sim.rest import poses, resting, window_speeds
 from snp_sim.settings import SimSettings
 
 
@@ -30,6 +31,11 @@ class PileState:
 
 
 _MEMORY: dict[str, PileState] = {}
+HERB_SETTLE_MAX_S = 10.0   # a herb heap still creeping after this is used as it is
+HERB_REST_WINDOW_S = 0.1
+HERB_FINISH_DT_S = 1.0 / 1000.0   # the accurate trial step, whatever the trial's preset
+HERB_FINISH_ITERATIONS = 30
+HERB_FINISH_MAX_S = 4.0
 
 
 def _random_quat(rng: np.random.Generator) -> np.ndarray:
@@ -94,12 +100,14 @@ def segment_distances(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray,
 def cloud_poses(items: list[ItemShape], region_mm: tuple[float, float],
                 centre_mm: tuple[float, float], z0_mm: float, height_mm: float,
                 rng: np.random.Generator, clearance_mm: float = 0.3,
-                ) -> tuple[np.ndarray, np.ndarray]:
+                fit_segments: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """A dense random cloud of non-overlapping items (exact capsule distances).
 
     Items poured as a cloud settle into interleaved piles (legs through other items' crowns),
     which a one-item-per-cell lattice never produces. The cloud grows taller when it cannot
-    place an item in 200 tries.
+    place an item in 200 tries. `fit_segments` bounds the items' capsules by the region
+    instead of their bounding spheres: long stems then fit a box shorter than they are, at
+    the orientations that fit, as when herbs are put back into the return box.
     """
     pos = np.zeros((len(items), 3))
     quats = np.zeros((len(items), 4))
@@ -116,7 +124,7 @@ def cloud_poses(items: list[ItemShape], region_mm: tuple[float, float],
                 top += 2.0
             q = _random_quat(rng)
             rot = _quat_matrix(q)
-            ext = it.extent_mm
+            ext = 0.0 if fit_segments else it.extent_mm
             c = np.array([centre_mm[0] + rng.uniform(-1, 1) * max(0.0, region_mm[0] / 2 - ext),
                           centre_mm[1] + rng.uniform(-1, 1) * max(0.0, region_mm[1] / 2 - ext),
                           rng.uniform(z0_mm + ext, max(z0_mm + ext, top - ext))])
@@ -124,6 +132,12 @@ def cloud_poses(items: list[ItemShape], region_mm: tuple[float, float],
             wb = b_loc @ rot.T + c
             if np.min(np.minimum(wa[:, 2], wb[:, 2]) - radii) < z0_mm:
                 continue
+            if fit_segments:
+                ends = np.concatenate([wa, wb])
+                r2 = np.concatenate([radii, radii])
+                off = np.abs(ends[:, :2] - np.asarray(centre_mm)) + r2[:, None]
+                if np.any(off > np.asarray(region_mm) / 2):
+                    continue
             if placed_a:
                 pa = np.concatenate(placed_a)
                 pb_ = np.concatenate(placed_b)
@@ -143,7 +157,8 @@ def cloud_poses(items: list[ItemShape], region_mm: tuple[float, float],
 
 
 def _key(spec: MaterialSpec, seed: int, st: SimSettings, layout: str) -> str:
-    raw = f"{spec.key()}|{seed}|{st.key()}|{layout}|v4"
+    generator = "v4" if spec.pile == "container" else "v5-cloud-anchor-finish"   # v4 herbs: lattice tower
+    raw = f"{spec.key()}|{seed}|{st.key()}|{layout}|{generator}"
     return hashlib.sha1(raw.encode()).hexdigest()[:16]
 
 
@@ -181,6 +196,12 @@ def generate_pile(spec: MaterialSpec, seed: int, st: SimSettings, container: Pla
         if spec.pile == "container" and (pour or st.pour):
             pos, quats = cloud_poses(items, region, centre, container.floor_top_mm + 0.5,
                                      container.wall_h_mm * 1.5, rng)
+        elif spec.pile == "area":
+            # Herbs go back into the return box as a loose tangle; a lattice sized by the
+            # longest stem holds one item per layer (a 14 m column for 112 rocket leaves,
+            # still falling when the trial starts).
+            pos, quats = cloud_poses(items, region, centre, container.floor_top_mm + 1.0,
+                                     return_box_mm[2], rng, fit_segments=True)
         else:
             pos, quats = lattice_poses(items, region, centre, container.floor_top_mm + 1.0, rng)
         bodies = []
@@ -200,6 +221,16 @@ def generate_pile(spec: MaterialSpec, seed: int, st: SimSettings, container: Pla
         rest = max(0.0, st.settle_s - st.settle_fast_s)
         for _ in range(int(round(rest / st.dt_s))):
             pb.stepSimulation(physicsClientId=client)
+        if spec.pile == "area":
+            # A tipped-out heap of long stems slumps for seconds; the trial must start from
+            # rest, or it pays for (and picks from) a collapsing heap. Then the heap settles
+            # again at a 1 ms step: thin branches sink into each other at the pile step, and a
+            # finer trial step would push them apart (the heap rose by 9 mm in 0.4 s).
+            _settle_to_rest(client, bodies, st, st.dt_s, HERB_SETTLE_MAX_S)
+            pb.setPhysicsEngineParameter(fixedTimeStep=HERB_FINISH_DT_S,
+                                         numSolverIterations=HERB_FINISH_ITERATIONS,
+                                         physicsClientId=client)
+            _settle_to_rest(client, bodies, st, HERB_FINISH_DT_S, HERB_FINISH_MAX_S)
         out_pos = np.zeros((len(items), 3))
         out_q = np.zeros((len(items), 4))
         for i, b in enumerate(bodies):
@@ -209,6 +240,20 @@ def generate_pile(spec: MaterialSpec, seed: int, st: SimSettings, container: Pla
     finally:
         pb.disconnect(client)
     return PileState(out_pos, out_q, time.perf_counter() - t0)
+
+
+def _settle_to_rest(client: int, bodies: list[int], st: SimSettings, dt_s: float,
+                    max_s: float) -> None:
+    """Step until the items rest on window averages (rest.py), or for `max_s`."""
+    check = max(1, int(round(HERB_REST_WINDOW_S / dt_s)))
+    before = poses(client, bodies, st)
+    for _ in range(int(round(max_s / (check * dt_s)))):
+        for _ in range(check):
+            pb.stepSimulation(physicsClientId=client)
+        after = poses(client, bodies, st)
+        if resting(*window_speeds(before, after, check * dt_s)):
+            return
+        before = after
 
 
 def _box_walls(client: int, spec: PlatformSpec, st: SimSettings) -> list[int]:

@@ -33,6 +33,7 @@ from snp_sim.bodies import (
 )
 from snp_sim.materials import ItemShape, MaterialSpec, material, pile_items
 from snp_sim.piles import settled_pile
+from snp_sim.rest import poses, resting, velocities, window_speeds
 from snp_sim.servo import ServoLinkage
 from snp_sim.settings import ACCURATE, SimSettings, pile_settings
 from snp_sim.trajectory import Trajectory
@@ -119,6 +120,9 @@ class SimStation:
         self.tray_floor_mm = 40.0      # the tray stands on its own weighing point, raised
         self.sleep_speed_mm_s = 6.0
         self.sleep_spin_deg_s = 45.0
+        # Herb heaps tremble in the solver while they stand still: judged on window averages.
+        self.rest_window_s: float | None = 0.1 if self.material.pile == "area" else None
+        self._rest_snap: dict[str, tuple[float, tuple[int, ...], tuple[np.ndarray, np.ndarray]]] = {}
         self._step_index = 0
         self.reset_pile(seed)
 
@@ -168,6 +172,7 @@ class SimStation:
             self.sim_time_s = 0.0
             self._frozen = {"pile": set(), "tray": set()}
             self._frozen_g = {"pile": 0.0, "tray": 0.0}
+            self._rest_snap = {}
             self.timing = _Timing()
             z0 = lay.safe_z_mm
             # Parked off the pile so the first depth frame sees all of it.
@@ -286,22 +291,25 @@ class SimStation:
             return
         pos = self.item_positions_mm()
         (cx, cy), size, _ = self._group_box(group)
-        members = self._in_rect(pos, (cx, cy), size, 2.0) & (pos[:, 2] < top + 5.0)
+        if self.rest_window_s is None:
+            members = self._in_rect(pos, (cx, cy), size, 2.0) & (pos[:, 2] < top + 5.0)
+        else:
+            # A herb heap reshapes under a pick (stems end higher than the first top) and a
+            # held stem can hang below its tips: members are what the gripper does not hold.
+            members = self._in_rect(pos, (cx, cy), size, 2.0)
+            members &= ~np.isin(np.arange(len(self.bodies)), list(self._gripper_connected()))
         members &= ~np.isin(np.arange(len(self.bodies)), list(self._frozen["pile"] | self._frozen["tray"]))
         idx = np.nonzero(members)[0]
         if len(idx) == 0:
             return
-        # Resting = 95 % of the items below the creep thresholds and none really moving; the
-        # rest is solver jitter of wedged items, which freezing stops instead of integrating.
-        slow = 0
-        for i in idx:
-            v, w = pb.getBaseVelocity(self.bodies[i], physicsClientId=c)
-            sp = st.mm(math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]))
-            spin = math.degrees(math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]))
-            if sp > 15.0 or spin > 200.0:
+        bodies = [self.bodies[i] for i in idx]
+        if self.rest_window_s is None:
+            speeds = velocities(c, bodies, st)
+        else:
+            speeds = self._window_speeds(group, idx)
+            if speeds is None:
                 return
-            slow += sp < self.sleep_speed_mm_s and spin < self.sleep_spin_deg_s
-        if slow < 0.95 * len(idx):
+        if not resting(*speeds, self.sleep_speed_mm_s, self.sleep_spin_deg_s):
             return
         for i in idx:
             b = self.bodies[i]
@@ -310,7 +318,43 @@ class SimStation:
             pb.setCollisionFilterGroupMask(b, -1, 0, 0, physicsClientId=c)
             self._frozen[group].add(int(i))
         self._frozen_g[group] = float(self.item_mass_g[sorted(self._frozen[group])].sum())
+        if group == "pile" and self.rest_window_s is not None:
+            self._pile_top_mm = max(self._pile_top_mm, float(pos[idx, 2].max()))
         self.timing.freezes += 1
+
+    def _gripper_connected(self) -> set[int]:
+        """Items touching the gripper, directly or through other items."""
+        index = {b: i for i, b in enumerate(self.bodies)}
+        touching: dict[int, set[int]] = {}
+        for cp in pb.getContactPoints(physicsClientId=self.client):
+            a, b = cp[1], cp[2]
+            touching.setdefault(a, set()).add(b)
+            touching.setdefault(b, set()).add(a)
+        seen: set[int] = set()
+        todo = [b for b in touching.get(self.gripper, ()) if b in index]
+        while todo:
+            b = todo.pop()
+            if b in seen:
+                continue
+            seen.add(b)
+            todo.extend(n for n in touching.get(b, ()) if n in index and n not in seen)
+        return {index[b] for b in seen}
+
+    def _window_speeds(self, group: str, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """Mean speeds of a group's items over the last `rest_window_s`, or None while the
+        window is not yet full (or the group's members changed, restarting it)."""
+        now = self.sim_time_s
+        members = tuple(int(i) for i in idx)
+        current = poses(self.client, [self.bodies[i] for i in idx], self.settings)
+        snap = self._rest_snap.get(group)
+        fresh = (snap is not None and snap[1] == members
+                 and now - snap[0] <= 2 * self.rest_window_s)
+        if fresh and now - snap[0] < self.rest_window_s - 1e-9:
+            return None
+        self._rest_snap[group] = (now, members, current)
+        if not fresh:
+            return None
+        return window_speeds(snap[2], current, now - snap[0])
 
     def _thaw(self, group: str) -> None:
         st = self.settings
