@@ -2,28 +2,65 @@
 #include "snp_messages.h"
 #include "snp_proto.h"
 
-/* Per config key, in wire units: min, max, default. */
-static const int32_t snp_config_table[20][3] SNP_ROM = {
-    {0L, 8000L, 0L}, /* SERVO_CAL0_MM */
-    {500L, 2500L, 2100L}, /* SERVO_CAL0_US */
-    {0L, 8000L, 3556L}, /* SERVO_CAL1_MM */
-    {500L, 2500L, 1600L}, /* SERVO_CAL1_US */
-    {0L, 8000L, 7112L}, /* SERVO_CAL2_MM */
-    {500L, 2500L, 1100L}, /* SERVO_CAL2_US */
-    {500L, 2500L, 900L}, /* PULSE_MIN_US */
-    {500L, 2500L, 2200L}, /* PULSE_MAX_US */
-    {1L, 5000L, 2000L}, /* MAX_SPEED_MM_S */
-    {0L, 8000L, 0L}, /* SOFT_MIN_MM */
-    {0L, 8000L, 7112L}, /* SOFT_MAX_MM */
-    {-8388608L, 8388607L, 0L}, /* LOADCELL_OFFSET_COUNTS */
-    {-1000000000L, 1000000000L, 420000L}, /* LOADCELL_COUNTS_PER_G */
-    {-1L, 19L, -1L}, /* HX711_RATE_PIN */
-    {0L, 60000L, 2000L}, /* HEARTBEAT_TIMEOUT_S */
-    {-1L, 19L, 5L}, /* VIBRATOR_PIN */
-    {10L, 10000L, 150L}, /* STALE_SAMPLE_TIMEOUT_S */
-    {50L, 10000L, 500L}, /* HEARTBEAT_PERIOD_S */
-    {9600L, 1000000L, 115200L}, /* BAUD_RATE */
-    {10L, 80L, 80L}, /* HX711_RATE_SPS */
+/* The distinct config ranges in wire units: min, max. */
+static const int32_t snp_config_ranges[11][2] SNP_ROM = {
+    {0L, 8000L},
+    {500L, 2500L},
+    {1L, 5000L},
+    {-8388608L, 8388607L},
+    {-1000000000L, 1000000000L},
+    {-1L, 19L},
+    {0L, 60000L},
+    {10L, 10000L},
+    {50L, 10000L},
+    {9600L, 1000000L},
+    {10L, 80L},
+};
+
+/* Per config key: its range (row of snp_config_ranges) and its default, in wire units. */
+static const uint8_t snp_config_range_of[20] SNP_ROM = {
+    0, /* SERVO_CAL0_MM */
+    1, /* SERVO_CAL0_US */
+    0, /* SERVO_CAL1_MM */
+    1, /* SERVO_CAL1_US */
+    0, /* SERVO_CAL2_MM */
+    1, /* SERVO_CAL2_US */
+    1, /* PULSE_MIN_US */
+    1, /* PULSE_MAX_US */
+    2, /* MAX_SPEED_MM_S */
+    0, /* SOFT_MIN_MM */
+    0, /* SOFT_MAX_MM */
+    3, /* LOADCELL_OFFSET_COUNTS */
+    4, /* LOADCELL_COUNTS_PER_G */
+    5, /* HX711_RATE_PIN */
+    6, /* HEARTBEAT_TIMEOUT_S */
+    5, /* VIBRATOR_PIN */
+    7, /* STALE_SAMPLE_TIMEOUT_S */
+    8, /* HEARTBEAT_PERIOD_S */
+    9, /* BAUD_RATE */
+    10, /* HX711_RATE_SPS */
+};
+static const int32_t snp_config_defaults[20] SNP_ROM = {
+    0L, /* SERVO_CAL0_MM */
+    2100L, /* SERVO_CAL0_US */
+    3556L, /* SERVO_CAL1_MM */
+    1600L, /* SERVO_CAL1_US */
+    7112L, /* SERVO_CAL2_MM */
+    1100L, /* SERVO_CAL2_US */
+    900L, /* PULSE_MIN_US */
+    2200L, /* PULSE_MAX_US */
+    2000L, /* MAX_SPEED_MM_S */
+    0L, /* SOFT_MIN_MM */
+    7112L, /* SOFT_MAX_MM */
+    0L, /* LOADCELL_OFFSET_COUNTS */
+    420000L, /* LOADCELL_COUNTS_PER_G */
+    -1L, /* HX711_RATE_PIN */
+    2000L, /* HEARTBEAT_TIMEOUT_S */
+    5L, /* VIBRATOR_PIN */
+    150L, /* STALE_SAMPLE_TIMEOUT_S */
+    500L, /* HEARTBEAT_PERIOD_S */
+    115200L, /* BAUD_RATE */
+    80L, /* HX711_RATE_SPS */
 };
 
 snp_err_t snp_config_check(uint8_t key, int32_t value)
@@ -31,13 +68,13 @@ snp_err_t snp_config_check(uint8_t key, int32_t value)
     if (key >= SNP_CONFIG_KEY_COUNT) {
         return SNP_ERR_OUT_OF_RANGE;
     }
-    const int32_t *r = snp_config_table[key];
+    const int32_t *r = snp_config_ranges[snp_rom_u8(&snp_config_range_of[key])];
     return (value < snp_rom_i32(&r[0]) || value > snp_rom_i32(&r[1])) ? SNP_ERR_OUT_OF_RANGE : SNP_ERR_OK;
 }
 
 int32_t snp_config_default(uint8_t key)
 {
-    return key < SNP_CONFIG_KEY_COUNT ? snp_rom_i32(&snp_config_table[key][2]) : 0;
+    return key < SNP_CONFIG_KEY_COUNT ? snp_rom_i32(&snp_config_defaults[key]) : 0;
 }
 
 snp_err_t snp_msg_check_len(uint8_t msg_id, uint8_t len)

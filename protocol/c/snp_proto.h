@@ -29,9 +29,11 @@ extern "C" {
 #include <avr/pgmspace.h>
 #define SNP_ROM PROGMEM
 #define snp_rom_i32(p) ((int32_t)pgm_read_dword(p))
+#define snp_rom_u8(p) ((uint8_t)pgm_read_byte(p))
 #else
 #define SNP_ROM
 #define snp_rom_i32(p) (*(p))
+#define snp_rom_u8(p) (*(p))
 #endif
 
 /* Little-endian field access used by the generated pack/unpack code. */

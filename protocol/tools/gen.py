@@ -324,13 +324,32 @@ def c_source(spec: Spec) -> str:
     w('#include "snp_messages.h"')
     w('#include "snp_proto.h"')
     w("")
-    # One table instead of two switches: 12 bytes a key in flash (SNP_ROM) on the AVR.
-    w("/* Per config key, in wire units: min, max, default. */")
-    w(f"static const int32_t snp_config_table[{len(spec.config_keys)}][3] SNP_ROM = {{")
+    # Tables instead of two switches, in flash (SNP_ROM) on the AVR: each distinct range once
+    # (keys share them: 11 ranges for 20 keys), a range index and a default per key.
+    ranges: list[tuple[int, int]] = []
+    range_of: list[int] = []
+    defaults: list[int] = []
     for k in spec.config_keys:
         s = float(k["scale"])
         lo, hi, de = (round(k[x] / s) for x in ("min", "max", "default"))
-        w(f"    {{{lo}L, {hi}L, {de}L}}, /* {k['name']} */")
+        if (lo, hi) not in ranges:
+            ranges.append((lo, hi))
+        range_of.append(ranges.index((lo, hi)))
+        defaults.append(de)
+    w("/* The distinct config ranges in wire units: min, max. */")
+    w(f"static const int32_t snp_config_ranges[{len(ranges)}][2] SNP_ROM = {{")
+    for lo, hi in ranges:
+        w(f"    {{{lo}L, {hi}L}},")
+    w("};")
+    w("")
+    w("/* Per config key: its range (row of snp_config_ranges) and its default, in wire units. */")
+    w(f"static const uint8_t snp_config_range_of[{len(spec.config_keys)}] SNP_ROM = {{")
+    for k, r in zip(spec.config_keys, range_of, strict=True):
+        w(f"    {r}, /* {k['name']} */")
+    w("};")
+    w(f"static const int32_t snp_config_defaults[{len(spec.config_keys)}] SNP_ROM = {{")
+    for k, de in zip(spec.config_keys, defaults, strict=True):
+        w(f"    {de}L, /* {k['name']} */")
     w("};")
     w("")
     w("snp_err_t snp_config_check(uint8_t key, int32_t value)")
@@ -338,13 +357,13 @@ def c_source(spec: Spec) -> str:
     w("    if (key >= SNP_CONFIG_KEY_COUNT) {")
     w("        return SNP_ERR_OUT_OF_RANGE;")
     w("    }")
-    w("    const int32_t *r = snp_config_table[key];")
+    w("    const int32_t *r = snp_config_ranges[snp_rom_u8(&snp_config_range_of[key])];")
     w("    return (value < snp_rom_i32(&r[0]) || value > snp_rom_i32(&r[1])) ? SNP_ERR_OUT_OF_RANGE : SNP_ERR_OK;")
     w("}")
     w("")
     w("int32_t snp_config_default(uint8_t key)")
     w("{")
-    w("    return key < SNP_CONFIG_KEY_COUNT ? snp_rom_i32(&snp_config_table[key][2]) : 0;")
+    w("    return key < SNP_CONFIG_KEY_COUNT ? snp_rom_i32(&snp_config_defaults[key]) : 0;")
     w("}")
     w("")
     w("snp_err_t snp_msg_check_len(uint8_t msg_id, uint8_t len)")
