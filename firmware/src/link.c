@@ -16,12 +16,9 @@ static struct {
 
 void link_init(struct link *l)
 {
-    snp_decoder_init(&l->dec);
-    snp_rx_seq_init(&l->rx);
+    /* *l is all zeros (app_init): decoder and receive sequence are initialised by that */
     tx.seq = 0;
-    l->hist_head = 0;
     for (uint8_t i = 0; i < LINK_HISTORY; i++) {
-        l->hist_seq[i] = 0;
         l->hist_err[i] = 0xFFu;
     }
 }

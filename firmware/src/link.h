@@ -24,6 +24,7 @@ struct link {
     uint8_t hist_err[LINK_HISTORY];
 };
 
+/* On a zeroed struct link (a zeroed decoder and receive sequence are initialised ones). */
 void link_init(struct link *l);
 
 /* Frame writer: link_begin(id, payload length), then the payload fields in wire order, then
