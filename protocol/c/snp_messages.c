@@ -40,27 +40,27 @@ static const uint8_t snp_config_range_of[20] SNP_ROM = {
     9, /* BAUD_RATE */
     10, /* HX711_RATE_SPS */
 };
-static const int32_t snp_config_defaults[20] SNP_ROM = {
-    0L, /* SERVO_CAL0_MM */
-    2100L, /* SERVO_CAL0_US */
-    3556L, /* SERVO_CAL1_MM */
-    1600L, /* SERVO_CAL1_US */
-    7112L, /* SERVO_CAL2_MM */
-    1100L, /* SERVO_CAL2_US */
-    900L, /* PULSE_MIN_US */
-    2200L, /* PULSE_MAX_US */
-    2000L, /* MAX_SPEED_MM_S */
-    0L, /* SOFT_MIN_MM */
-    7112L, /* SOFT_MAX_MM */
-    0L, /* LOADCELL_OFFSET_COUNTS */
-    420000L, /* LOADCELL_COUNTS_PER_G */
-    -1L, /* HX711_RATE_PIN */
-    2000L, /* HEARTBEAT_TIMEOUT_S */
-    5L, /* VIBRATOR_PIN */
-    150L, /* STALE_SAMPLE_TIMEOUT_S */
-    500L, /* HEARTBEAT_PERIOD_S */
-    115200L, /* BAUD_RATE */
-    80L, /* HX711_RATE_SPS */
+static const int16_t snp_config_defaults[20] SNP_ROM = {
+    0, /* SERVO_CAL0_MM */
+    2100, /* SERVO_CAL0_US */
+    3556, /* SERVO_CAL1_MM */
+    1600, /* SERVO_CAL1_US */
+    7112, /* SERVO_CAL2_MM */
+    1100, /* SERVO_CAL2_US */
+    900, /* PULSE_MIN_US */
+    2200, /* PULSE_MAX_US */
+    2000, /* MAX_SPEED_MM_S */
+    0, /* SOFT_MIN_MM */
+    7112, /* SOFT_MAX_MM */
+    0, /* LOADCELL_OFFSET_COUNTS */
+    0, /* LOADCELL_COUNTS_PER_G: wider, in snp_config_default */
+    -1, /* HX711_RATE_PIN */
+    2000, /* HEARTBEAT_TIMEOUT_S */
+    5, /* VIBRATOR_PIN */
+    150, /* STALE_SAMPLE_TIMEOUT_S */
+    500, /* HEARTBEAT_PERIOD_S */
+    0, /* BAUD_RATE: wider, in snp_config_default */
+    80, /* HX711_RATE_SPS */
 };
 
 snp_err_t snp_config_check(uint8_t key, int32_t value)
@@ -74,7 +74,12 @@ snp_err_t snp_config_check(uint8_t key, int32_t value)
 
 int32_t snp_config_default(uint8_t key)
 {
-    return key < SNP_CONFIG_KEY_COUNT ? snp_rom_i32(&snp_config_defaults[key]) : 0;
+    switch (key) {
+    case SNP_CONFIG_KEY_LOADCELL_COUNTS_PER_G: return 420000L;
+    case SNP_CONFIG_KEY_BAUD_RATE: return 115200L;
+    default: break;
+    }
+    return key < SNP_CONFIG_KEY_COUNT ? snp_rom_i16(&snp_config_defaults[key]) : 0;
 }
 
 snp_err_t snp_msg_check_len(uint8_t msg_id, uint8_t len)

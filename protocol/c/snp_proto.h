@@ -30,10 +30,12 @@ extern "C" {
 #define SNP_ROM PROGMEM
 #define snp_rom_i32(p) ((int32_t)pgm_read_dword(p))
 #define snp_rom_u8(p) ((uint8_t)pgm_read_byte(p))
+#define snp_rom_i16(p) ((int16_t)pgm_read_word(p))
 #else
 #define SNP_ROM
 #define snp_rom_i32(p) (*(p))
 #define snp_rom_u8(p) (*(p))
+#define snp_rom_i16(p) (*(p))
 #endif
 
 /* Little-endian field access used by the generated pack/unpack code. */

@@ -347,9 +347,12 @@ def c_source(spec: Spec) -> str:
     for k, r in zip(spec.config_keys, range_of, strict=True):
         w(f"    {r}, /* {k['name']} */")
     w("};")
-    w(f"static const int32_t snp_config_defaults[{len(spec.config_keys)}] SNP_ROM = {{")
+    # Defaults as int16 (2 bytes a key); the few that do not fit are a case of their own.
+    wide = [(k, de) for k, de in zip(spec.config_keys, defaults, strict=True) if not -32768 <= de <= 32767]
+    w(f"static const int16_t snp_config_defaults[{len(spec.config_keys)}] SNP_ROM = {{")
     for k, de in zip(spec.config_keys, defaults, strict=True):
-        w(f"    {de}L, /* {k['name']} */")
+        fits = -32768 <= de <= 32767
+        w(f"    {de if fits else 0}, /* {k['name']}{'' if fits else ': wider, in snp_config_default'} */")
     w("};")
     w("")
     w("snp_err_t snp_config_check(uint8_t key, int32_t value)")
@@ -363,7 +366,12 @@ def c_source(spec: Spec) -> str:
     w("")
     w("int32_t snp_config_default(uint8_t key)")
     w("{")
-    w("    return key < SNP_CONFIG_KEY_COUNT ? snp_rom_i32(&snp_config_defaults[key]) : 0;")
+    w("    switch (key) {")
+    for k, de in wide:
+        w(f"    case SNP_CONFIG_KEY_{k['name']}: return {de}L;")
+    w("    default: break;")
+    w("    }")
+    w("    return key < SNP_CONFIG_KEY_COUNT ? snp_rom_i16(&snp_config_defaults[key]) : 0;")
     w("}")
     w("")
     w("snp_err_t snp_msg_check_len(uint8_t msg_id, uint8_t len)")
