@@ -87,6 +87,28 @@ uint8_t hal_hx711_pulse(void)
  * read-modify-write, as digitalWrite does. */
 static void pin_out(uint8_t pin, uint8_t high)
 {
+#if defined(__AVR_ATmega328P__)
+    /* The Uno/Nano map is three runs: D0-D7 = PD0-7, D8-D13 = PB0-5, A0-A5 (14-19) = PC0-5; each
+     * port's PINx, DDRx, PORTx registers lie in a row. Arithmetic instead of the core's four
+     * flash tables (measured smaller). */
+    volatile uint8_t *reg; /* PINx */
+    if (pin < 8u) {
+        reg = &PIND;
+    } else if (pin < 14u) {
+        reg = &PINB;
+        pin = (uint8_t)(pin - 8u);
+    } else if (pin < 20u) {
+        reg = &PINC;
+        pin = (uint8_t)(pin - 14u);
+    } else {
+        return;
+    }
+    uint8_t bit = (uint8_t)(1u << pin);
+    volatile uint8_t *out = reg + 2; /* PORTx */
+    uint8_t sreg = SREG;
+    cli();
+    reg[1] |= bit; /* DDRx */
+#else
     uint8_t port = digitalPinToPort(pin);
     if (port == NOT_A_PIN) {
         return;
@@ -96,6 +118,7 @@ static void pin_out(uint8_t pin, uint8_t high)
     uint8_t sreg = SREG;
     cli();
     *portModeRegister(port) |= bit;
+#endif
     if (high) {
         *out |= bit;
     } else {

@@ -91,3 +91,18 @@ def test_pulse_is_the_calibrated_half_microsecond(emu: Emulator, board: Board, a
         1600 - 500 * (aperture_mm - 35.56) / 35.56
     assert frame.pulse_us == round(ideal_us * 2) / 2  # nearest 0.5 us tick, exactly
     assert frame.period_us == pytest.approx(20_000.0, abs=0.5)
+
+
+@pytest.mark.parametrize(("pin", "mcu_pin"), [(8, "B0"), (12, "B4"), (14, "C0"), (19, "C5")])
+def test_rate_pin_on_ports_b_and_c(fw_elf, pin: int, mcu_pin: str) -> None:
+    """The Arduino pin -> port map is arithmetic on the 328P (D0-7 PD, D8-13 PB, A0-5 PC):
+    the RATE pin must be the MCU pin the Uno's map says, high for 80 SPS, low for 10."""
+    with Emulator(pins={"rate": mcu_pin}).start(elf=fw_elf, realtime=True) as emu, \
+            Board.open(str(emu.pty_path)) as board:
+        board.config.set("HX711_RATE_PIN", pin)  # driven at once, for the boot rate (80 SPS)
+        _wait(lambda: emu.hx711()["rate_sps"] == 80, emu, 1.0, f"D{pin} ({mcu_pin}) never went high")
+        assert emu.pin(mcu_pin)
+        for rate, level in ((sp.Hx711Rate.HZ10, False), (sp.Hx711Rate.HZ80, True)):
+            board.link.command(sp.ScaleStart(rate=rate, gain=sp.Hx711Gain.A128, batch_samples=1))
+            _wait(lambda r=rate: emu.hx711()["rate_sps"] == r, emu, 1.0, f"D{pin} ({mcu_pin}) at {rate}")
+            assert emu.pin(mcu_pin) == level
