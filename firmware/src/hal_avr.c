@@ -196,9 +196,29 @@ void hal_led(uint8_t on)
 }
 
 /* noinline (measured): inlined by LTO it cost 6 B more */
-__attribute__((noinline)) uint8_t hal_eeprom_read(uint16_t addr) { return eeprom_read_byte((const uint8_t *)addr); }
+/* The EEPROM registers directly (what avr-libc's eeprom_read_byte/eeprom_write_byte do, without
+ * their call layer): a read waits for a write in progress; a write is started only when ready
+ * (the writer checks hal_eeprom_ready), erase+write mode (EEPM = 0, the reset value). */
+/* noinline (measured): inlined by LTO it cost 6 B more */
+__attribute__((noinline)) uint8_t hal_eeprom_read(uint16_t addr)
+{
+    while (EECR & _BV(EEPE)) {
+    }
+    EEAR = addr;
+    __asm__ volatile("sbi %0, %1" ::"I"(_SFR_IO_ADDR(EECR)), "I"(EERE)); /* (|= came out as ld/ori/st) */
+    return EEDR;
+}
 uint8_t hal_eeprom_ready(void) { return eeprom_is_ready(); }
-void hal_eeprom_write(uint16_t addr, uint8_t value) { eeprom_write_byte((uint8_t *)addr, value); }
+void hal_eeprom_write(uint16_t addr, uint8_t value)
+{
+    EEAR = addr;
+    EEDR = value;
+    uint8_t sreg = SREG;
+    cli();
+    /* EEPE must be set within 4 cycles of EEMPE: two sbi back to back, interrupts off */
+    __asm__ volatile("sbi %0, %1\n\tsbi %0, %2" ::"I"(_SFR_IO_ADDR(EECR)), "I"(EEMPE), "I"(EEPE));
+    SREG = sreg;
+}
 
 void hal_wdt_start(void) { wdt_enable(WDTO_250MS); }
 void hal_wdt_kick(void) { wdt_reset(); }
