@@ -80,8 +80,8 @@ uint8_t hal_hx711_pulse(void)
     return bit;
 }
 
-/* An Arduino pin as an output at a level, through the core's pin tables (so the Mega's map
- * comes for free) but without pinMode/digitalWrite: those also switch off a timer's PWM on the
+/* An Arduino pin as an output at a level (the 328P's map by arithmetic, the Mega's through the
+ * core's pin tables) but without pinMode/digitalWrite: those also switch off a timer's PWM on the
  * pin, which none of our callers needs (hal_vib_set clears its own COM bits first, the RATE
  * pin is never a PWM output), and cost ~300 bytes of flash. Interrupts are held off for the
  * read-modify-write, as digitalWrite does. */
