@@ -13,6 +13,7 @@
 
 static uint8_t cmd_identify(struct app *a, const snp_frame_t *f)
 {
+    a = OPAQUE(a); /* field access by displacement: see opaque.h (measured) */
     a->hb_armed = 1;
     if (link_begin(SNP_MSG_IDENTIFY_REPLY, SNP_MSG_IDENTIFY_REPLY_MIN_LEN)) {
         link_u8(f->seq);

@@ -50,8 +50,7 @@ static uint16_t eeprom_data_crc(void)
     return crc;
 }
 
-/* noinline (called once): inlined, app_init's register pressure cost 88 bytes of flash */
-__attribute__((noinline)) uint8_t config_load(struct config *c)
+uint8_t config_load(struct config *c)
 {
     c = OPAQUE(c); /* field access by displacement: see opaque.h (measured) */
     for (uint8_t i = 0; i < CONFIG_DATA_BYTES; i++) {
@@ -129,7 +128,8 @@ uint8_t config_consistent(const struct config *c)
     return calib_check(c) != SNP_ERR_OK ? SNP_ERR_OUT_OF_RANGE : config_pins_ok(c);
 }
 
-void config_save_start(struct config_writer *w, const struct config *c)
+/* noinline (measured, session 4): -4 B */
+__attribute__((noinline)) void config_save_start(struct config_writer *w, const struct config *c)
 {
     (void)c;
     w->active = 1;

@@ -44,8 +44,7 @@ __attribute__((noinline)) static uint16_t sat_add(uint16_t a, uint16_t b)
 
 /* The profile brought up to now_ms, one millisecond at a time (speed x 1 ms is speed/100 of
  * 0.01 mm); returns 1 when the segment, wait included, is complete. */
-/* noinline: two callers */
-__attribute__((noinline)) static uint8_t advance(struct gripper *g, uint16_t now_ms)
+static uint8_t advance(struct gripper *g, uint16_t now_ms)
 {
     uint16_t k = (uint16_t)(now_ms - g->last_ms);
     g->last_ms = now_ms;
@@ -71,12 +70,12 @@ __attribute__((noinline)) static uint8_t advance(struct gripper *g, uint16_t now
 /* noinline: four callers (-30 B) */
 __attribute__((noinline)) static uint8_t in_soft_limits(const struct config *c, uint16_t a)
 {
+    c = OPAQUE(c); /* field access by displacement: see opaque.h (measured) */
     return a >= config_u16(c, SNP_CONFIG_KEY_SOFT_MIN_MM) && a <= config_u16(c, SNP_CONFIG_KEY_SOFT_MAX_MM);
 }
 
 /* The state checks of move and spread: BUSY, then BAD_STATE (the spread also needs a known start). */
-/* noinline: two callers */
-__attribute__((noinline)) static uint8_t can_start(const struct gripper *g, const struct config *c, uint8_t need_known)
+static uint8_t can_start(const struct gripper *g, const struct config *c, uint8_t need_known)
 {
     if (gripper_busy(g)) {
         return SNP_ERR_BUSY;
@@ -122,10 +121,10 @@ __attribute__((noinline)) static void phase_start(struct gripper *g, const struc
     g->ph_ms = 0;
 }
 
-/* noinline (measured): inlined by LTO it cost 18 B more */
-__attribute__((noinline)) uint8_t gripper_spread(struct gripper *g, const struct config *c, uint16_t max_ap, uint16_t open_speed,
+uint8_t gripper_spread(struct gripper *g, const struct config *c, uint16_t max_ap, uint16_t open_speed,
                        uint16_t dwell_ms, uint16_t close_ap, uint16_t close_speed, uint16_t now_ms)
 {
+    g = OPAQUE(g); /* field access by displacement: see opaque.h (measured) */
     uint8_t err = can_start(g, c, 1); /* the spread starts from the current aperture: it must be known */
     if (err != SNP_ERR_OK) {
         return err;

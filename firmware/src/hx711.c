@@ -63,7 +63,8 @@ void hx711_configure(struct hx711 *h, uint8_t rate_sps, uint8_t gain_pulses, uin
     }
 }
 
-void hx711_power(struct hx711 *h, uint8_t on, uint16_t now_ms)
+/* noinline (measured, session 4): -6 B */
+__attribute__((noinline)) void hx711_power(struct hx711 *h, uint8_t on, uint16_t now_ms)
 {
     h = OPAQUE(h); /* field access by displacement: see opaque.h (measured) */
     if (!on) {
@@ -143,8 +144,7 @@ static uint8_t check_timing(struct hx711 *h, uint16_t now_ms)
     return ev;
 }
 
-/* noinline (called once): measured -30 B, the caller keeps fewer registers live */
-__attribute__((noinline)) uint8_t hx711_poll(struct hx711 *h, uint16_t now_ms, uint16_t now_us16)
+uint8_t hx711_poll(struct hx711 *h, uint16_t now_ms, uint16_t now_us16)
 {
     h = OPAQUE(h); /* field access by displacement: see opaque.h (measured) */
     if (h->state == HX711_OFF) {

@@ -25,6 +25,7 @@ void scale_start(struct scale *s, uint8_t batch_n)
 
 void scale_stop(struct scale *s)
 {
+    s = OPAQUE(s); /* field access by displacement: see opaque.h (measured) */
     s->streaming = 0;
     s->flush = s->count != 0u;
 }
@@ -60,6 +61,7 @@ static void stream_sample(struct scale *s, int32_t counts, uint32_t t_us)
 
 static uint8_t op_begin(struct scale *s, uint8_t op, uint16_t n)
 {
+    s = OPAQUE(s); /* field access by displacement: see opaque.h (measured) */
     if (s->op != SCALE_OP_NONE) {
         return SNP_ERR_BUSY;
     }
@@ -77,6 +79,7 @@ uint8_t scale_tare(struct scale *s, uint16_t n) { return op_begin(s, SCALE_OP_TA
 
 uint8_t scale_calibrate(struct scale *s, uint32_t mass_cg, uint16_t n, int32_t offset)
 {
+    s = OPAQUE(s); /* field access by displacement: see opaque.h (measured) */
     if (mass_cg == 0u) {
         return SNP_ERR_OUT_OF_RANGE;
     }
