@@ -50,8 +50,7 @@ void app_apply_all_config(struct app *a)
     }
 }
 
-/* noinline (measured): inlined by LTO it cost 14 B more */
-__attribute__((noinline)) void app_init(struct app *a)
+void app_init(struct app *a)
 {
     *a = (struct app){0};
     a->reset_flags = hal_reset_flags();
@@ -105,8 +104,7 @@ _Static_assert(HX711_EV_NOT_READY == SNP_FAULT_BIT(SNP_FAULT_CODE_HX711_NOT_READ
                    HX711_EV_STALE == SNP_FAULT_BIT(SNP_FAULT_CODE_STALE_SAMPLE),
                "HX711 fault events are their fault codes' bits");
 
-/* noinline (called once): out of app_poll its register pressure is its own (-42 B of flash) */
-__attribute__((noinline)) static void scale_task(struct app *a)
+static void scale_task(struct app *a)
 {
     uint8_t ev = hx711_poll(OPAQUE(&a->hx), a->now_ms, (uint16_t)a->now_us);
     struct faults *f = &a->faults;
@@ -158,7 +156,7 @@ static void heartbeat_watch(struct app *a)
     }
 }
 
-/* noinline, for the same reason (-20 B) */
+/* noinline (called once): out of app_poll its register pressure is its own (measured) */
 __attribute__((noinline)) static void rx_task(struct app *a)
 {
     if (hal_uart_rx_overflow()) {

@@ -147,7 +147,8 @@ void hal_servo_init(void)
     BOARD_SERVO_DDR |= _BV(BOARD_SERVO_BIT);
 }
 
-void hal_servo_set_ticks(uint16_t ticks)
+/* noinline (measured, session 4): -2 B */
+__attribute__((noinline)) void hal_servo_set_ticks(uint16_t ticks)
 {
     if (ticks == 0u) {
         TCCR1A &= (uint8_t)~_BV(COM1A1); /* pin back to PORT: low */
