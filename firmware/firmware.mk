@@ -14,10 +14,10 @@ FW_CORE_DIR := $(ARDUINO_AVR)/cores/arduino
 FW_CORE_C := wiring.c wiring_digital.c hooks.c
 FW_CORE_CXX := main.cpp abi.cpp
 
-# Logic: portable C, built for the AVR and for the host tests. The order is the image's layout
-# (-fno-toplevel-reorder): this one was searched (greedy moves, session 3) for the most calls
-# within rcall reach (-14 B against session 2's order).
-FW_LOGIC := app.c events.c servo.c hx711.c link.c gripper.c config.c calib.c proto_shared.c scale.c fault.c \
+# Logic: portable C, built for the AVR and for the host tests. The order still shapes the LTO
+# image (reversed: +80 B); this one was searched (greedy moves, session 4: -12 B against
+# session 3's order).
+FW_LOGIC := servo.c hx711.c config.c events.c link.c gripper.c calib.c proto_shared.c scale.c app.c fault.c \
 	commands.c vibrator.c
 # Chip side: AVR only.
 FW_AVR_ONLY := hal_avr.c uart_avr.c reset_cause.c
@@ -30,16 +30,18 @@ FW_RAM_BUDGET := 640
 
 FW_WARN := -Wall -Wextra -Werror
 # Size flags, each measured on the Uno image (make firmware-build, clean build; figures: the
-# image without that one flag, re-measured in session 3 at 10,834 B): -mrelax turns calls/jumps
-# into rcall/rjmp where they reach (-368 B); no hoisting of loop invariants into more registers
-# (-314 B); no inlining of "small" functions, which LTO otherwise copies into every caller
-# (-42 B); no global CSE, which keeps more values live across calls (-36 B); no shrink-wrapping
-# (registers saved once at entry, not on each path: -30 B); functions kept in source order, so
-# callers sit near their callees and more calls relax (-18 B); no loop induction-variable
-# canonicalisation (-18 B); outgoing arguments accumulated in the frame, not pushed per call
-# (-10 B); no partial redundancy elimination (-4 B). -fno-split-wide-types (+78 B),
-# -flto-partition=one (+50 B), -fno-early-inlining (+36 B) and ~30 others measured no gain.
-FW_SIZE_FLAGS := -mrelax -fno-move-loop-invariants -fno-tree-pre -fno-toplevel-reorder -fno-tree-loop-ivcanon \
+# image without that one flag, re-measured in session 4 at 9,514 B): -mrelax turns calls/jumps
+# into rcall/rjmp where they reach (-324 B); no hoisting of loop invariants into more registers
+# (-480 B); no global CSE, which keeps more values live across calls (-130 B); call prologues
+# and epilogues through libgcc (-116 B); no shrink-wrapping (registers saved once at entry, not
+# on each path: -36 B); X not used as a base pointer (-36 B); no partial redundancy elimination
+# (-10 B); outgoing arguments accumulated in the frame, not pushed per call (-4 B); no loop
+# induction-variable canonicalisation (-2 B); no inlining of "small" functions and no switch
+# conversion (0 B each now; the first was -42 B in session 3). -fno-toplevel-reorder (functions in source order) paid 18 B in session 3 and cost
+# 20 B in session 4 (it also kept the core's unused static const pins, and so libgcc's
+# __do_copy_data): dropped. -fno-split-wide-types (+78 B), -flto-partition=one (+50 B),
+# -fno-early-inlining (+36 B), -fno-jump-tables (+22 B) and ~30 others measured no gain.
+FW_SIZE_FLAGS := -mrelax -fno-move-loop-invariants -fno-tree-pre -fno-tree-loop-ivcanon \
 	-fno-inline-small-functions -fno-gcse -fno-shrink-wrap -maccumulate-args
 FW_AVR_COMMON = -Os -flto -mcall-prologues -mstrict-X -fno-tree-switch-conversion $(FW_SIZE_FLAGS) -ffunction-sections -fdata-sections -DF_CPU=16000000L -DARDUINO=10807 \
 	-DARDUINO_ARCH_AVR $(if $(filter 1,$(FW_ARDUINO_CORE)),,-DSNP_NO_ARDUINO_CORE) -DDECIMAL_DIG=__DECIMAL_DIG__ \
