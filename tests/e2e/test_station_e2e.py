@@ -21,7 +21,8 @@ def _free_port() -> int:
 @pytest.fixture(scope="module")
 def station(tmp_path_factory):
     out = tmp_path_factory.mktemp("e2e")
-    opts = DemoOptions(material="herbs-plastic", targets_g=(), calibration_apertures_mm=(30.0, 45.0, 60.0),
+    opts = DemoOptions(material="herbs-plastic", targets_g=(), method="snp",
+                       calibration_apertures_mm=(30.0, 45.0, 60.0),
                        seed=3, out_dir=out, station_id="e2e",
                        endpoint=f"tcp/127.0.0.1:{_free_port()}",
                        seed_dataset=seed_path("herbs-plastic"))

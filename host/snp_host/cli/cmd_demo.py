@@ -24,8 +24,9 @@ def register(cli: Cli) -> None:
     p.add_argument("--targets-g", type=_floats, default=(),
                    help="comma-separated target masses in grams (default: four targets "
                         "spread over what the fitted mass model covers)")
-    p.add_argument("--method", default="snp", choices=("snp", "gi", "closed_loop"),
-                   help="snp (default), gi, or closed_loop (differential weighing on the board scale)")
+    p.add_argument("--method", default="closed_loop", choices=("snp", "gi", "closed_loop"),
+                   help="closed_loop (default: SnP, then differential weighing on the board scale "
+                        "returns or tops up material), snp (the paper's open-loop pick) or gi")
     p.add_argument("--calibration-mm", type=_floats, default=(20.0, 35.0, 50.0, 65.0),
                    help="apertures of the quick calibration run the mass model is fitted from")
     p.add_argument("--calibration-repeats", type=int, default=1)
