@@ -117,17 +117,17 @@ static void scale_task(struct app *a)
                                        : 0u));
         struct scale *sc = OPAQUE(&a->scale);
         if (scale_sample(sc, a->hx.value, a->now_us, (ev & HX711_EV_SATURATED) != 0u)) { /* sampled at this loop */
+            if (sc->op_status == SNP_ERR_OK) {
+                /* the offset either op leaves (tare: RAM only, EEPROM wear) */
+                a->cfg.v[SNP_CONFIG_KEY_LOADCELL_OFFSET_COUNTS] = sc->op_offset;
+            }
             if (sc->op_status == SNP_ERR_OK && sc->res_op == SCALE_OP_CALIBRATE) {
                 /* persist first: calibrate_done means "stored, survives power-off"; it is sent when
                  * the writer is done (app_poll) */
                 a->cfg.v[SNP_CONFIG_KEY_LOADCELL_COUNTS_PER_G] = sc->res_value;
-                a->cfg.v[SNP_CONFIG_KEY_LOADCELL_OFFSET_COUNTS] = sc->op_offset;
                 config_save_start(&a->writer, &a->cfg);
                 a->cal_save = 1;
             } else {
-                if (sc->op_status == SNP_ERR_OK) {
-                    a->cfg.v[SNP_CONFIG_KEY_LOADCELL_OFFSET_COUNTS] = sc->res_value; /* tare: RAM only (EEPROM wear) */
-                }
                 a->scale_done_due = sc->res_op;
             }
         }

@@ -141,7 +141,7 @@ static uint8_t op_finish(struct scale *s)
     int32_t pp = s->op_max - s->op_min;
     s->res_noise = pp > 0xFFFF ? 0xFFFFu : (uint16_t)pp;
     if (s->op == SCALE_OP_TARE) {
-        s->res_value = mean;
+        s->res_value = s->op_offset = mean;
         return op_end(s, SNP_ERR_OK);
     }
     int32_t delta = mean - s->op_offset;

@@ -31,7 +31,7 @@ struct __attribute__((packed)) scale {
     uint16_t res_noise, res_n;
     uint16_t op_n, op_got;
     int32_t op_x0, op_sum, op_min, op_max;
-    int32_t op_offset; /* calibrate: the tare offset it is measured against (kept with the result) */
+    int32_t op_offset; /* the tare offset the op leaves: calibrate, the one it is measured against; tare, its mean */
     uint32_t op_mass_cg; /* 0.01 g */
     uint8_t res_op;
     /* sample_batch as the wire has it; last: everything above is within the 63-byte ldd/std

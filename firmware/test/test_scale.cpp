@@ -17,6 +17,7 @@ TEST(Scale, TareCompletesOnlyWhenItsSamplesAreIn)
     EXPECT_EQ(s.op_status, SNP_ERR_OK);
     EXPECT_EQ(s.res_op, SCALE_OP_TARE);
     EXPECT_EQ(s.res_value, 1002);  // 1002.0 mean
+    EXPECT_EQ(s.op_offset, 1002);  // the offset the tare leaves (app.c stores it)
     EXPECT_EQ(s.res_noise, 5);     // peak to peak
     EXPECT_EQ(s.res_n, 4);
 }
