@@ -103,6 +103,9 @@ _Static_assert(HX711_EV_NOT_READY == SNP_FAULT_BIT(SNP_FAULT_CODE_HX711_NOT_READ
                    HX711_EV_SATURATED == SNP_FAULT_BIT(SNP_FAULT_CODE_HX711_SATURATED) &&
                    HX711_EV_STALE == SNP_FAULT_BIT(SNP_FAULT_CODE_STALE_SAMPLE),
                "HX711 fault events are their fault codes' bits");
+_Static_assert((SNP_FAULT_LATCHING_MASK & HX711_EV_FAULTS) ==
+                   (SNP_FAULT_BIT(SNP_FAULT_CODE_HX711_UNPLUGGED) | SNP_FAULT_BIT(SNP_FAULT_CODE_HX711_DESYNC)),
+               "of the HX711 faults the spec latches UNPLUGGED and DESYNC only");
 
 static void scale_task(struct app *a)
 {
@@ -136,8 +139,8 @@ static void scale_task(struct app *a)
     uint8_t codes = (uint8_t)((ev & HX711_EV_FAULTS) | ((ev & HX711_EV_RATE) ? HX711_EV_STALE : 0u));
     for (uint8_t code = 0; codes != 0u; code++, codes >>= 1) {
         if (codes & 1u) {
-            raise(a, code, code == SNP_FAULT_CODE_HX711_UNPLUGGED || code == SNP_FAULT_CODE_HX711_DESYNC,
-                  code == SNP_FAULT_CODE_HX711_SATURATED ? a->hx.value : a->hx.detail);
+            /* latch = 1: of these codes the spec latches only UNPLUGGED and DESYNC (asserted above) */
+            raise(a, code, 1, code == SNP_FAULT_CODE_HX711_SATURATED ? a->hx.value : a->hx.detail);
         }
     }
     if (ev & (HX711_EV_UNPLUGGED | HX711_EV_DESYNC_FATAL)) {
