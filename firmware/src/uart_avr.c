@@ -4,7 +4,6 @@
 #ifdef __AVR__
 #include <avr/interrupt.h>
 #include <avr/io.h>
-#include <util/atomic.h>
 
 #include "hal.h"
 
@@ -19,10 +18,13 @@
 #define UART_UDRE_VECT USART_UDRE_vect
 #endif
 
+/* Each ring has two free-running 8-bit counters, each written by one side only (RX: the ISR
+ * moves rx_in, the main loop rx_out; TX: the main loop moves tx_in at commit, the ISR tx_out):
+ * the fill is in - out (mod 256, at most the ring size, a power of 2 dividing 256), a byte is
+ * read atomically, so neither side needs an interrupts-off section. */
 struct uart {
-    volatile uint8_t rx_head, rx_count, rx_lost;
-    volatile uint8_t tx_head, tx_count;
-    uint8_t tx_tail;
+    volatile uint8_t rx_in, rx_out, rx_lost;
+    volatile uint8_t tx_in, tx_out;
     uint8_t rx[UART_RX_SIZE];
     uint8_t tx[UART_TX_SIZE];
 };
@@ -42,9 +44,10 @@ void hal_uart_init(uint32_t baud)
 ISR(UART_RX_VECT)
 {
     uint8_t b = UDR0;
-    if (uart.rx_count < UART_RX_SIZE) {
-        uart.rx[(uint8_t)(uart.rx_head + uart.rx_count) & (UART_RX_SIZE - 1u)] = b;
-        uart.rx_count++;
+    uint8_t in = uart.rx_in;
+    if ((uint8_t)(in - uart.rx_out) < UART_RX_SIZE) {
+        uart.rx[in & (UART_RX_SIZE - 1u)] = b;
+        uart.rx_in = (uint8_t)(in + 1u);
     } else {
         uart.rx_lost = 1;
     }
@@ -52,46 +55,40 @@ ISR(UART_RX_VECT)
 
 ISR(UART_UDRE_VECT)
 {
-    if (uart.tx_count) {
-        UDR0 = uart.tx[uart.tx_head];
-        uart.tx_head = (uint8_t)((uart.tx_head + 1u) & (UART_TX_SIZE - 1u));
-        uart.tx_count--;
+    uint8_t out = uart.tx_out;
+    if (out != uart.tx_in) {
+        UDR0 = uart.tx[out & (UART_TX_SIZE - 1u)];
+        uart.tx_out = ++out;
     }
-    if (!uart.tx_count) {
+    if (out == uart.tx_in) {
         UCSR0B &= (uint8_t)~_BV(UDRIE0);
     }
 }
 
-int16_t hal_uart_getc(void)
+/* noinline (measured with the counters below: -46 B against inline) */
+__attribute__((noinline)) int16_t hal_uart_getc(void)
 {
-    int16_t c = -1;
-    ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
-    {
-        if (uart.rx_count) {
-            c = uart.rx[uart.rx_head];
-            uart.rx_head = (uint8_t)((uart.rx_head + 1u) & (UART_RX_SIZE - 1u));
-            uart.rx_count--;
-        }
+    uint8_t out = uart.rx_out;
+    if (out == uart.rx_in) {
+        return -1;
     }
+    uint8_t c = uart.rx[out & (UART_RX_SIZE - 1u)];
+    uart.rx_out = (uint8_t)(out + 1u);
     return c;
 }
 
 /* noinline (measured): inlined by LTO it cost 2 B more */
-__attribute__((noinline)) uint8_t hal_uart_tx_free(void) { return (uint8_t)(UART_TX_SIZE - uart.tx_count); }
+__attribute__((noinline)) uint8_t hal_uart_tx_free(void) { return (uint8_t)(UART_TX_SIZE - (uint8_t)(uart.tx_in - uart.tx_out)); }
 
-/* tx_tail (= tx_head + tx_count) is the main loop's alone: the ISR moves tx_head and tx_count
- * together, so their sum cannot be read safely outside an atomic block, tx_tail can. */
+/* The frame is written past tx_in, which the ISR does not pass: it sends up to tx_in only. */
 /* noinline (measured): inlined by LTO it cost 38 B more */
-__attribute__((noinline)) void hal_uart_tx_put(uint8_t k, uint8_t byte) { uart.tx[(uint8_t)(uart.tx_tail + k) & (UART_TX_SIZE - 1u)] = byte; }
+__attribute__((noinline)) void hal_uart_tx_put(uint8_t k, uint8_t byte) { uart.tx[(uint8_t)(uart.tx_in + k) & (UART_TX_SIZE - 1u)] = byte; }
 
-void hal_uart_tx_commit(uint8_t n)
+/* noinline (measured: -12 B; without the atomic block LTO inlined it into two callers) */
+__attribute__((noinline)) void hal_uart_tx_commit(uint8_t n)
 {
-    uart.tx_tail = (uint8_t)((uart.tx_tail + n) & (UART_TX_SIZE - 1u));
-    ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
-    {
-        uart.tx_count = (uint8_t)(uart.tx_count + n);
-    }
-    UCSR0B |= _BV(UDRIE0);
+    uart.tx_in = (uint8_t)(uart.tx_in + n);
+    UCSR0B |= _BV(UDRIE0); /* the ISR turns it off again when tx_out reaches tx_in */
 }
 
 uint8_t hal_uart_rx_overflow(void)
