@@ -45,7 +45,8 @@ uint8_t vibrator_start(struct vibrator *v, uint8_t duty_pct, uint16_t duration_m
     if (duty_pct == 0u || duration_ms == 0u) {
         return SNP_ERR_OK;
     }
-    v->duty = (uint8_t)(((uint32_t)duty_pct * 2611u + 530u) >> 10); /* = (pct x 255 + 50) / 100 for 0..100 */
+    /* = (pct x 255 + 50) / 100 for 0..100, in 16 bits (pct x 563 + 530 <= 56,830) */
+    v->duty = (uint8_t)(2u * duty_pct + (((uint16_t)(duty_pct * 563u) + 530u) >> 10));
     v->t0_ms = now_ms;
     v->dur_ms = duration_ms;
     v->on = 1;
