@@ -6,7 +6,7 @@
 
 class Hx711 : public ::testing::Test {
   protected:
-    struct hx711 h;
+    struct hx711 h{};  // all zeros, as app_init leaves it for hx711_init
     uint8_t seen = 0;
     int samples = 0;
     int desyncs = 0, stale = 0;  // events returned by hx711_poll
