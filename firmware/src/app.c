@@ -61,9 +61,8 @@ void app_init(struct app *a)
     _Static_assert(SNP_GRIPPER_STATE_IDLE == 0u, "a zeroed gripper is idle");
     link_init(&a->link);
     a->scale.batch_n = 1; /* scale_init on zeros */
-    hx711_init(OPAQUE(&a->hx), APP_BOOT_RATE(&a->cfg), SNP_HX711_GAIN_A128,
-               config_u16(&a->cfg, SNP_CONFIG_KEY_STALE_SAMPLE_TIMEOUT_S), 0 /* now_ms */);
-    app_apply_all_config(a); /* servo limits, vibrator pin, unplug timeout, RATE pin */
+    hx711_init(OPAQUE(&a->hx), APP_BOOT_RATE(&a->cfg), SNP_HX711_GAIN_A128, 0 /* now_ms */);
+    app_apply_all_config(a); /* servo limits, vibrator pin, the HX711's unplug timeout, RATE pin */
     a->announce_due = 1;
     a->ms_base_us = (uint16_t)a->now_us;
 

@@ -36,13 +36,12 @@ static void wake(struct hx711 *h, uint16_t now_ms)
     enter(h, HX711_WAKING, now_ms);
 }
 
-/* h is all zeros (app_init zeroes the app) */
-void hx711_init(struct hx711 *h, uint8_t rate_sps, uint8_t gain_pulses, uint16_t unplug_ms, uint16_t now_ms)
+/* h is all zeros (app_init zeroes the app); the unplug timeout is set next (app_apply_all_config) */
+void hx711_init(struct hx711 *h, uint8_t rate_sps, uint8_t gain_pulses, uint16_t now_ms)
 {
     hal_hx711_init();
     h->gain_pulses = gain_pulses;
     h->p4_ms = HX711_P4_MS(rate_sps);
-    hx711_set_unplug_timeout(h, unplug_ms);
     wake(h, now_ms);
 }
 

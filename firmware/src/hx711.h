@@ -58,8 +58,8 @@ struct hx711 { /* member order measured on the image (-8 B) */
 };
 
 /* rate_sps: 10 or 80 (the spec's hx711_rate; anything else counts as 80). */
-/* h must be all zeros (app_init zeroes the whole app once). */
-void hx711_init(struct hx711 *h, uint8_t rate_sps, uint8_t gain_pulses, uint16_t unplug_ms, uint16_t now_ms);
+/* h must be all zeros (app_init zeroes the whole app once); hx711_set_unplug_timeout follows. */
+void hx711_init(struct hx711 *h, uint8_t rate_sps, uint8_t gain_pulses, uint16_t now_ms);
 /* Rate (10 or 80) and gain for the following conversions; a gain change drops one sample, a
  * rate change restarts settling. */
 void hx711_configure(struct hx711 *h, uint8_t rate_sps, uint8_t gain_pulses, uint16_t now_ms);
