@@ -172,12 +172,11 @@ void hal_vib_set(int8_t pin, uint8_t duty)
     }
     uint8_t oc0b = pin == BOARD_VIB_OC0B_ARDUINO_PIN;
     uint8_t com = oc0b ? _BV(COM0B1) : _BV(COM0A1);
+    pin_out((uint8_t)pin, 0); /* an output, PORT low: the timer drives it while COM is set */
     if (duty == 0u) {
-        TCCR0A &= (uint8_t)~com; /* pin back to PORT, driven low */
-        pin_out((uint8_t)pin, 0);
+        TCCR0A &= (uint8_t)~com; /* pin back to PORT: low */
         return;
     }
-    pin_out((uint8_t)pin, 0); /* an output; the timer drives it once COM is set */
     if (oc0b) {
         OCR0B = duty;
     } else {
