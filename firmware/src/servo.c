@@ -7,9 +7,8 @@ void servo_attach(struct servo *s, uint16_t min_us, uint16_t max_us)
 {
     s->min_ticks = (uint16_t)(min_us * SERVO_TICKS_PER_US);
     s->max_ticks = (uint16_t)(max_us * SERVO_TICKS_PER_US);
-    if (!s->attached) {
+    if (!s->attached) { /* ticks is 0 while detached (zeroed, servo_detach; writes need attached) */
         s->attached = 1;
-        s->ticks = 0;
         hal_servo_init();
     }
 }
