@@ -113,7 +113,7 @@ static void scale_task(struct app *a)
     if (ev & HX711_EV_SAMPLE) {
         fault_resolve_mask(f, SNP_FAULT_BIT(SNP_FAULT_CODE_HX711_NOT_READY) | SNP_FAULT_BIT(SNP_FAULT_CODE_HX711_UNPLUGGED) |
                                   SNP_FAULT_BIT(SNP_FAULT_CODE_HX711_DESYNC) |
-                                  ((ev & HX711_EV_SATURATED) ? 0u : SNP_FAULT_BIT(SNP_FAULT_CODE_HX711_SATURATED)) |
+                                  (~ev & HX711_EV_SATURATED) | /* the bit is the fault's (asserted above) */
                                   (!(ev & (HX711_EV_STALE | HX711_EV_RATE)) && a->hx.win_n == 1u
                                        ? SNP_FAULT_BIT(SNP_FAULT_CODE_STALE_SAMPLE) /* a clean rate window clears it */
                                        : 0u));
