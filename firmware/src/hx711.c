@@ -24,8 +24,7 @@ __attribute__((noinline)) static void enter(struct hx711 *h, uint8_t state, uint
     h->state = state;
     h->t_state_ms = now_ms;
     h->t_last_ms = now_ms;
-    h->have_last = 0;
-    h->win_n = 0;
+    h->win_n = 0; /* no sample since: no gap to check */
 }
 
 static void wake(struct hx711 *h, uint16_t now_ms)
@@ -120,7 +119,7 @@ static uint8_t check_timeouts(struct hx711 *h, uint16_t now_ms)
 static uint8_t check_timing(struct hx711 *h, uint16_t now_ms)
 {
     uint8_t ev = 0;
-    if (h->have_last) {
+    if (h->win_n != 0u) { /* a sample since enter(): win_n counts from 1 once there is one */
         uint16_t gap = (uint16_t)(now_ms - h->t_sample_ms);
         if (gap > HX711_STALE_MS(h)) {
             h->detail = (int32_t)gap * 1000;
@@ -184,7 +183,6 @@ uint8_t hx711_poll(struct hx711 *h, uint16_t now_ms, uint16_t now_us16)
         return 0;
     }
     uint8_t ev = check_timing(h, now_ms);
-    h->have_last = 1;
     h->value = v;
     h->t_sample_ms = now_ms;
     ev |= HX711_EV_SAMPLE;

@@ -44,9 +44,8 @@ struct hx711 { /* member order measured on the image (-8 B) */
     uint8_t discard;     /* samples still to drop (taken at an old gain) */
     uint8_t desync_run;
     uint8_t not_ready, unplugged; /* conditions currently raised */
-    uint8_t win_n;
+    uint8_t win_n;       /* samples in the rate window, from 1; 0: none since enter() */
     uint8_t state;
-    uint8_t have_last;
     uint16_t unplug_ms;  /* configured timeout, >= 1.5 periods */
     uint16_t p4_ms;      /* 4 sample periods: 50 ms at 80 SPS, 400 ms at 10 SPS */
     uint16_t t_state_ms; /* entry into the current state */
