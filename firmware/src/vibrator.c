@@ -17,7 +17,6 @@ void vibrator_init(struct vibrator *v, int8_t pin)
 __attribute__((noinline)) static void finish(struct vibrator *v, uint16_t now_ms, uint8_t early)
 {
     hal_vib_set(v->pin, 0);
-    v->on = 0;
     v->duty = 0;
     v->done_ms = (uint16_t)(now_ms - v->t0_ms); /* <= 60 s + a loop: no wrap */
     v->done_early = early;
@@ -26,7 +25,7 @@ __attribute__((noinline)) static void finish(struct vibrator *v, uint16_t now_ms
 
 void vibrator_stop(struct vibrator *v, uint16_t now_ms)
 {
-    if (v->on) {
+    if (v->duty) {
         finish(v, now_ms, 1);
     } else if (v->pin >= 0) {
         hal_vib_set(v->pin, 0);
@@ -49,14 +48,13 @@ uint8_t vibrator_start(struct vibrator *v, uint8_t duty_pct, uint16_t duration_m
     v->duty = (uint8_t)(2u * duty_pct + (((uint16_t)(duty_pct * 563u) + 530u) >> 10));
     v->t0_ms = now_ms;
     v->dur_ms = duration_ms;
-    v->on = 1;
     hal_vib_set(v->pin, v->duty);
     return SNP_ERR_OK;
 }
 
 void vibrator_task(struct vibrator *v, uint16_t now_ms)
 {
-    if (v->on && (uint16_t)(now_ms - v->t0_ms) >= v->dur_ms) {
+    if (v->duty && (uint16_t)(now_ms - v->t0_ms) >= v->dur_ms) {
         finish(v, now_ms, 0);
     }
 }

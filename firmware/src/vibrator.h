@@ -10,8 +10,7 @@ extern "C" {
 
 struct vibrator {
     int8_t pin;       /* Arduino pin, -1 = none */
-    uint8_t on;
-    uint8_t duty;     /* 0..255 on the timer */
+    uint8_t duty;     /* 0..255 on the timer; 0: off (1 % is 3) */
     uint8_t ev;       /* vibrate_done pending */
     uint16_t done_ms;   /* vibrate_done as the wire has it: duration, then stopped_early */
     uint8_t done_early;

@@ -14,6 +14,7 @@ TEST(Vibrator, DutyIsPercentOf255RoundedForEveryPercent)
         ASSERT_EQ(vibrator_start(&v, (uint8_t)pct, 1000, 0), SNP_ERR_OK);
         EXPECT_EQ(v.duty, (pct * 255u + 50u) / 100u) << pct << " %";
         EXPECT_EQ(board.vib_duty, v.duty) << pct << " %";
+        EXPECT_NE(v.duty, 0) << pct << " %";  // duty != 0 is "on"
     }
     EXPECT_EQ(vibrator_start(&v, 101, 1000, 0), SNP_ERR_OUT_OF_RANGE);
 }
