@@ -29,7 +29,8 @@ void hal_hx711_rate(int8_t pin, uint8_t fast);
 void hal_servo_init(void);
 void hal_servo_set_ticks(uint16_t ticks);
 
-/* Vibrator: Timer0 PWM on an OC0x pin (Arduino pin number); duty 0..255, 0 = low. */
+/* Vibrator: Timer0 PWM on an OC0x pin (Arduino pin number); duty 0..255, 0 = low. hal_vib_set
+ * does nothing for a pin hal_vib_pin_ok refuses (-1, none, included). */
 uint8_t hal_vib_pin_ok(int8_t pin);
 void hal_vib_set(int8_t pin, uint8_t duty);
 

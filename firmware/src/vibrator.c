@@ -8,9 +8,7 @@ void vibrator_init(struct vibrator *v, int8_t pin)
 {
     *v = (struct vibrator){0};
     v->pin = pin;
-    if (pin >= 0) {
-        hal_vib_set(pin, 0);
-    }
+    hal_vib_set(pin, 0); /* ignores a pin that is no PWM output, -1 (none) included */
 }
 
 /* noinline (measured): inlined by LTO it cost 8 B more */
@@ -27,8 +25,8 @@ void vibrator_stop(struct vibrator *v, uint16_t now_ms)
 {
     if (v->duty) {
         finish(v, now_ms, 1);
-    } else if (v->pin >= 0) {
-        hal_vib_set(v->pin, 0);
+    } else {
+        hal_vib_set(v->pin, 0); /* as in vibrator_init */
     }
 }
 

@@ -122,6 +122,9 @@ uint8_t hal_vib_pin_ok(int8_t pin) { return pin == 5 || pin == 6; }
 
 void hal_vib_set(int8_t pin, uint8_t duty)
 {
+    if (!hal_vib_pin_ok(pin)) {
+        return; /* as hal_avr.c: no PWM pin (or -1), nothing driven */
+    }
     board.vib_pin = pin;
     board.vib_duty = duty;
 }
