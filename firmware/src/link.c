@@ -16,11 +16,10 @@ static struct {
 
 void link_init(struct link *l)
 {
-    /* *l is all zeros (app_init): decoder and receive sequence are initialised by that */
+    /* *l is all zeros (app_init): decoder, receive sequence and verdict history (0: empty)
+     * are initialised by that */
+    (void)l;
     tx.seq = 0;
-    for (uint8_t i = 0; i < LINK_HISTORY; i++) {
-        l->hist_err[i] = 0xFFu;
-    }
 }
 
 /* One raw byte: into the CRC, then COBS (a zero closes the block; raw frames are <= 62 bytes,
@@ -102,15 +101,15 @@ void link_end(void)
 void link_remember(struct link *l, uint8_t seq, uint8_t err)
 {
     l->hist_seq[l->hist_head] = seq;
-    l->hist_err[l->hist_head] = err;
+    l->hist_err[l->hist_head] = (uint8_t)(err + 1u); /* 0 is an empty slot; verdicts are < 0xFE */
     l->hist_head = (uint8_t)((l->hist_head + 1u) % LINK_HISTORY);
 }
 
 uint8_t link_recall(const struct link *l, uint8_t seq)
 {
     for (uint8_t i = 0; i < LINK_HISTORY; i++) {
-        if (l->hist_err[i] != 0xFFu && l->hist_seq[i] == seq) {
-            return l->hist_err[i];
+        if (l->hist_err[i] != 0u && l->hist_seq[i] == seq) {
+            return (uint8_t)(l->hist_err[i] - 1u);
         }
     }
     return 0xFFu;

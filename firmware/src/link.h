@@ -21,10 +21,10 @@ struct link {
     snp_rx_seq_t rx;
     uint8_t hist_head;
     uint8_t hist_seq[LINK_HISTORY];
-    uint8_t hist_err[LINK_HISTORY];
+    uint8_t hist_err[LINK_HISTORY]; /* verdict + 1; 0: empty slot (so a zeroed link is initialised) */
 };
 
-/* On a zeroed struct link (a zeroed decoder and receive sequence are initialised ones). */
+/* On a zeroed struct link (a zeroed decoder, receive sequence and history are initialised ones). */
 void link_init(struct link *l);
 
 /* Frame writer: link_begin(id, payload length), then the payload fields in wire order, then
