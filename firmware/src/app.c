@@ -60,7 +60,7 @@ void app_init(struct app *a)
     /* *a is all zeros: the faults, gripper (IDLE) and servo need no init of their own */
     _Static_assert(SNP_GRIPPER_STATE_IDLE == 0u, "a zeroed gripper is idle");
     link_init(&a->link);
-    a->scale.batch_n = 1; /* scale_init on zeros */
+    /* the zeroed scale is an initialised one: batch_n is set by scale_start before any batch */
     hx711_init(OPAQUE(&a->hx), APP_BOOT_RATE(&a->cfg), SNP_HX711_GAIN_A128, 0 /* now_ms */);
     app_apply_all_config(a); /* servo limits, vibrator pin, the HX711's unplug timeout, RATE pin */
     a->announce_due = 1;
