@@ -63,7 +63,6 @@ void app_init(struct app *a)
     /* the zeroed scale is an initialised one: batch_n is set by scale_start before any batch */
     hx711_init(OPAQUE(&a->hx), APP_BOOT_RATE(&a->cfg), SNP_HX711_GAIN_A128, 0 /* now_ms */);
     app_apply_all_config(a); /* servo limits, vibrator pin, the HX711's unplug timeout, RATE pin */
-    a->announce_due = 1;
     a->ms_base_us = (uint16_t)a->now_us;
 
     /* Boot report: reset cause and config state become fault events (after the announce). */

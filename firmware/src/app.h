@@ -37,7 +37,7 @@ struct app {
     uint16_t hb_sent_ms;
     uint8_t reset_flags;
     uint8_t config_status;  /* CONFIG_LOAD_* at boot */
-    uint8_t announce_due;
+    uint8_t announced;      /* the boot announce is out */
     uint8_t safe;           /* safe state entered for the current latched faults */
     uint8_t cal_save;       /* a calibration is being written to EEPROM (its result waits) */
     uint8_t scale_done_due; /* result to send: SCALE_OP_TARE (tare_done) or SCALE_OP_CALIBRATE */

@@ -40,17 +40,16 @@ __attribute__((noinline)) static uint8_t send_block(uint8_t id, const void *p, u
 
 _Static_assert(sizeof(struct fault_event) == SNP_MSG_FAULT_MIN_LEN, "fault: the event as the wire has it");
 
-static uint8_t send_fault(struct app *a)
+/* The queued fault events, oldest first; 0 when the ring has no room for the next one. */
+static uint8_t send_faults(struct app *a)
 {
-    struct fault_event *e = fault_peek(&a->faults);
-    if (!e) {
-        return 1;
+    for (struct fault_event *e; (e = fault_peek(&a->faults)) != 0;) {
+        e->faults = a->faults.active; /* the mask now, not when raised */
+        if (!send_block(SNP_MSG_FAULT, e, sizeof *e)) {
+            return 0;
+        }
+        fault_pop(OPAQUE(&a->faults));
     }
-    e->faults = a->faults.active; /* the mask now, not when raised */
-    if (!send_block(SNP_MSG_FAULT, e, sizeof *e)) {
-        return 0;
-    }
-    fault_pop(OPAQUE(&a->faults));
     return 1;
 }
 
@@ -147,18 +146,13 @@ static void send_heartbeat(struct app *a)
 
 void app_send_events(struct app *a)
 {
-    if (a->announce_due) {
+    if (!a->announced) { /* 0 after boot: the zeroed app is due to announce */
         if (!send_announce(a)) {
             return;
         }
-        a->announce_due = 0;
+        a->announced = 1;
     }
-    while (a->faults.count) {
-        if (!send_fault(a)) {
-            return;
-        }
-    }
-    if (send_block_events(a) && send_batch(a)) {
+    if (send_faults(a) && send_block_events(a) && send_batch(a)) {
         send_heartbeat(a);
     }
 }

@@ -76,8 +76,6 @@ struct fault_event *fault_peek(struct faults *f)
 
 void fault_pop(struct faults *f)
 {
-    if (f->count) {
-        f->head = next_slot(f->head);
-        f->count--;
-    }
+    f->head = next_slot(f->head);
+    f->count--;
 }

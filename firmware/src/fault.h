@@ -43,7 +43,8 @@ static inline void fault_resolve(struct faults *f, uint8_t code) { fault_resolve
 /* clear_fault(mask): SNP_ERR_FAULTED (nothing cleared) if a cause in mask persists. */
 uint8_t fault_clear(struct faults *f, uint16_t mask);
 uint8_t fault_safe_state(const struct faults *f);
-/* Oldest queued event, 0 when none; fault_pop removes it once sent. */
+/* Oldest queued event, 0 when none; fault_pop removes it once sent (only after a peek that
+ * returned one: it does not test for an empty queue). */
 struct fault_event *fault_peek(struct faults *f);
 void fault_pop(struct faults *f);
 
