@@ -8,7 +8,8 @@ import pytest
 from snp_host.config import load_config
 from snp_host.orchestrator.experiments.runner import run_experiment
 
-pytestmark = pytest.mark.slow
+# Whole experiments take 10-40 min on two cores: beyond the suite's 300 s per-test timeout.
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(7200)]
 
 SIM_CFG = {"vibrator.duration_s": 0.5, "scale.window_s": 0.25, "scale.settle_std_g": 0.2}
 
@@ -36,12 +37,12 @@ def test_h2_snp_sd_below_fp_for_most_lengths(out):
 
 
 def test_h3_snp_pe_below_gi(out):
-    res = _run("h3", out, trials=10, train_trials=10)
+    res = _run("h3", out, trials=10, protocol_kwargs={"train_trials": 10})
     rows = [v for k, v in res.summary.items() if k != "throughput" and v.get("gi") is not None]
     assert sum(v["snp"] < v["gi"] for v in rows) > len(rows) / 2
 
 
 def test_closed_loop_pe_well_under_open_loop_snp(out):
-    res = _run("closed-loop", out, trials=15, train_trials=8, protocol_kwargs={"material": "herbs-plastic"})
+    res = _run("closed-loop", out, trials=15, protocol_kwargs={"material": "herbs-plastic", "train_trials": 8})
     rows = [v for k, v in res.summary.items() if k != "throughput"]
     assert all(v["closed_loop"] < 0.7 * v["snp"] for v in rows)
