@@ -29,8 +29,11 @@ void app_apply_config(struct app *a, uint8_t key)
         servo_attach(&a->servo, config_u16(c, SNP_CONFIG_KEY_PULSE_MIN_US), config_u16(c, SNP_CONFIG_KEY_PULSE_MAX_US));
         break;
     case SNP_CONFIG_KEY_VIBRATOR_PIN:
+        /* A run on the old pin ends early and stays reported (vibrator_init would clear its
+         * pending vibrate_done); the new pin starts low. */
         vibrator_stop(&a->vib, a->now_ms);
-        vibrator_init(&a->vib, (int8_t)c->v[SNP_CONFIG_KEY_VIBRATOR_PIN]);
+        a->vib.pin = (int8_t)c->v[SNP_CONFIG_KEY_VIBRATOR_PIN];
+        hal_vib_set(a->vib.pin, 0);
         break;
     case SNP_CONFIG_KEY_STALE_SAMPLE_TIMEOUT_S:
         hx711_set_unplug_timeout(&a->hx, config_u16(&a->cfg, SNP_CONFIG_KEY_STALE_SAMPLE_TIMEOUT_S));

@@ -428,6 +428,30 @@ TEST(App, VibratorTurnsItselfOff)
     EXPECT_EQ(done[0].payload[2], 0);  // ran its full time
 }
 
+TEST(App, MovingTheVibratorPinEndsARunAndReportsIt)
+{
+    Board b;
+    b.identify();
+    snp_vibrate_t v = {50, 10000};
+    b.cmd(SNP_MSG_VIBRATE, v, snp_pack_vibrate);
+    b.run(100000, 1000);
+    ASSERT_EQ(board.vib_duty, 128);
+    snp_config_set_t set = {SNP_CONFIG_KEY_VIBRATOR_PIN, 6};
+    uint8_t s = b.cmd(SNP_MSG_CONFIG_SET, set, snp_pack_config_set);
+    b.run(20000, 1000);
+    ASSERT_NE(b.reply_to(s), nullptr);
+    EXPECT_EQ(b.reply_to(s)->msg_id, SNP_MSG_CONFIG_VALUE);
+    EXPECT_EQ(board.vib_duty, 0);
+    auto done = b.of(SNP_MSG_VIBRATE_DONE);
+    ASSERT_EQ(done.size(), 1u);        // the run that was cut short is reported, not lost
+    EXPECT_EQ(done[0].payload[2], 1);  // stopped early
+    s = b.cmd(SNP_MSG_VIBRATE, v, snp_pack_vibrate);
+    b.run(20000, 1000);
+    EXPECT_TRUE(b.acked(s));
+    EXPECT_EQ(board.vib_pin, 6);
+    EXPECT_EQ(board.vib_duty, 128);
+}
+
 TEST(App, ConfigSetGetAndPinValidation)
 {
     Board b;
