@@ -231,12 +231,7 @@ def generate_pile(spec: MaterialSpec, seed: int, st: SimSettings, container: Pla
                                          numSolverIterations=HERB_FINISH_ITERATIONS,
                                          physicsClientId=client)
             _settle_to_rest(client, bodies, st, HERB_FINISH_DT_S, HERB_FINISH_MAX_S)
-        out_pos = np.zeros((len(items), 3))
-        out_q = np.zeros((len(items), 4))
-        for i, b in enumerate(bodies):
-            p, q = pb.getBasePositionAndOrientation(b, physicsClientId=client)
-            out_pos[i] = [st.mm(v) for v in p]
-            out_q[i] = q
+        out_pos, out_q = poses(client, bodies, st)
     finally:
         pb.disconnect(client)
     return PileState(out_pos, out_q, time.perf_counter() - t0)

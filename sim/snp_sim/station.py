@@ -345,12 +345,12 @@ class SimStation:
         window is not yet full (or the group's members changed, restarting it)."""
         now = self.sim_time_s
         members = tuple(int(i) for i in idx)
-        current = poses(self.client, [self.bodies[i] for i in idx], self.settings)
         snap = self._rest_snap.get(group)
         fresh = (snap is not None and snap[1] == members
                  and now - snap[0] <= 2 * self.rest_window_s)
         if fresh and now - snap[0] < self.rest_window_s - 1e-9:
             return None
+        current = poses(self.client, [self.bodies[i] for i in idx], self.settings)
         self._rest_snap[group] = (now, members, current)
         if not fresh:
             return None
@@ -580,12 +580,7 @@ class SimStation:
 
     # ------------------------------------------------------------------ diagnostics
     def item_positions_mm(self) -> np.ndarray:
-        st = self.settings
-        out = np.zeros((len(self.bodies), 3))
-        for i, b in enumerate(self.bodies):
-            p, _ = pb.getBasePositionAndOrientation(b, physicsClientId=self.client)
-            out[i] = [st.mm(v) for v in p]
-        return out
+        return poses(self.client, self.bodies, self.settings)[0]
 
     def _in_rect(self, pos: np.ndarray, centre: tuple[float, float],
                  size: tuple[float, float], margin_mm: float = 0.0) -> np.ndarray:
