@@ -119,3 +119,16 @@ def test_untargetable_training_is_reported_not_crashed(tmp_path, cfg):
     text = res.tables_md.read_text()
     assert "later phase not run" in text and "not fitted" in text
     assert res.n_trials == res.n_ok == 16 * 2  # the training phase only
+
+
+def test_targets_stay_inside_the_common_coverage_on_tenth_gram_steps():
+    from snp_host.orchestrator.experiments.protocols import _targets_in
+
+    # The case that refused a whole SnP row: GI covered 1.38-1.83 g, SnP 1.82-3.08 g, and
+    # the 0.3 / 0.7 targets of [1.82, 1.83] both rounded to 1.8 g, outside SnP's range.
+    assert _targets_in(1.82, 1.83, (0.3, 0.7)) == []
+    assert _targets_in(1.78, 1.83, (0.3, 0.7)) == [1.8]
+    for lo, hi in [(1.38, 1.83), (0.51, 0.94), (2.05, 7.96), (0.2, 0.55)]:
+        ts = _targets_in(lo, hi, (0.0, 0.3, 0.7, 1.0))
+        assert ts and all(max(lo, 0.5) <= t <= hi and round(t * 10) == t * 10 for t in ts)
+    assert _targets_in(3.0, 2.0, (0.5,)) == []

@@ -11,6 +11,7 @@ the stored experiment instead of renumbering it.
 from __future__ import annotations
 
 import hashlib
+import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
@@ -111,13 +112,23 @@ def _need(models: dict[str, Any], key: str) -> Any:
     return models[key]
 
 
+def _targets_in(lo: float, hi: float, fractions: tuple[float, ...]) -> list[float]:
+    """Targets at fractions of [lo, hi] on 0.1 g steps, every one inside [lo, hi].
+
+    Plain rounding put a target 0.02 g below the range it came from (1.82 g -> 1.8 g), and
+    the model then refused all its trials as out of range."""
+    lo = max(lo, MIN_TARGET_G)
+    lo_step, hi_step = math.ceil(lo * 10 - 1e-9), math.floor(hi * 10 + 1e-9)
+    if hi <= lo or hi_step < lo_step:  # no 0.1 g step a station would accept: no targets
+        return []
+    return sorted({min(max(round((lo + f * (hi - lo)) * 10), lo_step), hi_step) / 10
+                   for f in fractions})
+
+
 def _targets_from(models: list[Any], fractions: tuple[float, ...]) -> list[float]:
     """Targets inside every model's coverage, at fractions of the common range (0.1 g steps)."""
-    lo = max(max(m.coverage_g()[0] for m in models), MIN_TARGET_G)
-    hi = min(m.coverage_g()[1] for m in models)
-    if hi <= lo:  # no common range a station would accept as a target: no targets for this row
-        return []
-    return sorted({round(lo + f * (hi - lo), 1) for f in fractions})
+    return _targets_in(max(m.coverage_g()[0] for m in models),
+                       min(m.coverage_g()[1] for m in models), fractions)
 
 
 PAPER_H3_TRAIN = {"herbs-plastic": APERTURES_MM, "rocket": (20.0, 30.0, 40.0)}
@@ -162,10 +173,7 @@ def h3(trials: int, seed: int, train_trials: int | None = None,
             pmat, lp = protrusion[0], float(protrusion[1])
             pm = _need(models, "protrusion/snp")
             label = f"{pmat} l={lp:g}, protrusion model"
-            lo, hi = pm.coverage_g(lp)
-            lo = max(lo, MIN_TARGET_G)
-            for f in fractions if hi > lo else ():
-                tg = round(lo + f * (hi - lo), 1)
+            for tg in _targets_in(*pm.coverage_g(lp), fractions):
                 out_rows.append(dict(cell=f"h3/{label}/m_t={tg:g}/snp", material=pmat, method="snp",
                                      target_g=tg, model_key="protrusion/snp", protrusion_mm=lp,
                                      labels={"row": label, "m_t": tg}))
