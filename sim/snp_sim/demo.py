@@ -192,7 +192,7 @@ class DemoStation:
             gripper=CoSimGripper(board.gripper, cosim),
             scale=SimScale(st, "tray", seed=opts.seed), pile_scale=CoSimScale(board.scale, cosim),
             vibrator=CoSimVibrator(board.vibrator, cosim) if container else None,
-            firmware_version=str(info["firmware"]))
+            firmware_version=str(info["firmware"]), extras={"board": board})
 
     def next_pile(self) -> int:
         self._pile_seed += 1
@@ -310,14 +310,15 @@ class DemoStation:
         self.say(f"the model covers {coverage[0]:.2f}-{coverage[1]:.2f} g: targets {list(targets)} g")
         return targets
 
-    def pick(self, target_g: float) -> PortionRow:
-        """Ask the station over Zenoh for one portion, as `snp pick` does."""
+    def pick(self, target_g: float, method: str | None = None) -> PortionRow:
+        """Ask the station over Zenoh for one portion, as `snp pick` does (method: the
+        options' unless given)."""
         from snp_host.service import client
 
         self.next_pile()
         t0 = time.monotonic()
         reply = client.pick(self.session, self.opts.station_id, target_g,
-                            method=self.opts.method, material=self.opts.material,
+                            method=method or self.opts.method, material=self.opts.material,
                             timeout_s=300.0)
         wall = time.monotonic() - t0
         trial = reply.data or {}  # a refused pick still carries its stored trial

@@ -7,7 +7,7 @@ import snp_protocol as sp
 from snp_host.device.config import BoardConfig
 from snp_host.device.errors import CommandRejected
 from snp_host.device.gripper import BoardGripper
-from snp_host.device.link import BoardInfo, DeviceLink
+from snp_host.device.link import BoardInfo, DeviceLink, LinkEvent
 from snp_host.device.scale import BoardScale
 from snp_host.device.vibrator import BoardVibrator
 from snp_host.interfaces import DeviceError
@@ -23,6 +23,18 @@ class Board:
         self.scale = BoardScale(link, rate_sps=rate_sps)
         self.vibrator = BoardVibrator(link)
         self.cleared_on_open: list[str] = []  # faults a bring-up session cleared at start
+        self._resets: list[str] = []
+        link.add_listener(self._on_link_event)
+
+    def _on_link_event(self, ev: LinkEvent) -> None:
+        if ev.kind == "reset":
+            flags = ev.detail.get("reset_flags") or []
+            self._resets.append(", ".join(flags) or str(ev.detail.get("why", "unknown cause")))
+
+    def resets(self) -> list[str]:
+        """The cause of every board reset since this host connected, oldest first (e.g.
+        "EXTERNAL"): a caller compares lengths to tell that the board rebooted meanwhile."""
+        return list(self._resets)
 
     @property
     def info(self) -> BoardInfo:
@@ -43,6 +55,14 @@ class Board:
     def faults(self) -> list[str]:
         """Faults active on the board now (latched ones stay until `clear_faults`)."""
         st = self.gripper.state()
+        return [f.name for f in type(st.faults) if f & st.faults]
+
+    def latched_faults(self) -> list[str]:
+        """The faults holding the board in its safe state (FAULTED: nothing moves until
+        `clear_faults`); [] when it is not in it."""
+        st = self.gripper.state()
+        if st.state != sp.GripperState.FAULTED:
+            return []
         return [f.name for f in type(st.faults) if f & st.faults]
 
     def clear_faults(self, names: list[str] | None = None) -> None:

@@ -54,7 +54,7 @@ station (experiments/sim_station.py); a factory returns a StationHandle(devices,
 """
 
 from snp_host.orchestrator.cycle import PickCycle, TrialAborted
-from snp_host.orchestrator.devices import Devices, Diagnostics, PileReset
+from snp_host.orchestrator.devices import BoardFaults, Devices, Diagnostics, PileReset
 from snp_host.orchestrator.records import (
     Action,
     Method,
@@ -65,6 +65,7 @@ from snp_host.orchestrator.records import (
 )
 
 __all__ = [
-    "Action", "Devices", "Diagnostics", "Method", "PickCycle", "PickRequest", "PileReset",
+    "Action", "BoardFaults", "Devices", "Diagnostics", "Method", "PickCycle", "PickRequest",
+    "PileReset",
     "PlanSummary", "Status", "TrialAborted", "TrialRecord",
 ]

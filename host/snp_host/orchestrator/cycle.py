@@ -21,7 +21,7 @@ from typing import Any
 
 from snp_host.config import StationConfig
 from snp_host.interfaces import DeviceError, MassReading, NullTelemetry, Pose, Scale, Telemetry
-from snp_host.orchestrator.devices import Devices, Diagnostics
+from snp_host.orchestrator.devices import BoardFaults, Devices, Diagnostics
 from snp_host.orchestrator.planning import NoPickError, fixed_point_plan, planner_plan
 from snp_host.orchestrator.records import (
     Action,
@@ -85,6 +85,7 @@ class PickCycle:
         self._clock = clock
         self._stop = threading.Event()
         self._lock = threading.Lock()  # one trial at a time
+        self._board_resets: int | None = None  # the board's reset count when the trial began
 
     # ---- control -------------------------------------------------------------------------
 
@@ -99,8 +100,17 @@ class PickCycle:
         self.telemetry.publish("status", {"state": "stopped"})
 
     def clear_stop(self) -> None:
+        """The operator's clear: the stop latch, and the board's latched faults (its safe
+        state) if any. Raises DeviceError, nothing cleared, while a fault's cause persists."""
+        board = self._board()
+        if board is not None and board.latched_faults():
+            board.clear_faults()
         self._stop.clear()
         self.telemetry.publish("status", {"state": "idle"})
+
+    def _board(self) -> BoardFaults | None:
+        board = self.devices.extras.get("board")
+        return board if isinstance(board, BoardFaults) else None
 
     @property
     def stopped(self) -> bool:
@@ -132,6 +142,7 @@ class PickCycle:
             try:
                 self._check_stop()
                 self._prepare(t)
+                self._check_board_ready()
                 if req.method is Method.CLOSED_LOOP:
                     self._closed_loop(t)
                 else:
@@ -141,6 +152,8 @@ class PickCycle:
                 if status is not Status.STOPPED and self._stop.is_set():
                     status = Status.STOPPED
                 self._safe_state(raise_arm=status is not Status.STOPPED)
+            finally:
+                self._board_resets = None
             diag = self.devices.extras.get("diagnostics")
             if isinstance(diag, Diagnostics):
                 with contextlib.suppress(Exception):
@@ -376,15 +389,44 @@ class PickCycle:
 
     def _call(self, device: str, fn: Callable[..., Any], *args: Any) -> Any:
         self._check_stop()
+        self._check_no_reset(device)
         try:
-            return fn(*args)
+            value = fn(*args)
         except DeviceError as exc:
             if self._stop.is_set():
                 raise TrialAborted(Status.STOPPED, "stopped") from None
             status = Status.ARM_ERROR if device == "arm" else Status.DEVICE_FAULT
-            raise TrialAborted(status, f"{device}: {exc}") from None
+            msg = str(exc)  # some drivers name themselves already ("scale: no samples ...")
+            raise TrialAborted(status, msg if msg.startswith(f"{device}:") else f"{device}: {msg}") from None
         except ValueError as exc:  # a device refused an out-of-range command; nothing moved
             raise TrialAborted(Status.INVALID_REQUEST, f"{device}: {exc}") from None
+        self._check_no_reset(device)
+        return value
+
+    def _check_board_ready(self) -> None:
+        """A board in its safe state refuses every motion: say so before anything moves.
+        Its reset count from here on tells whether it rebooted during this trial."""
+        board = self._board()
+        if board is None:
+            return
+        faults = self._call("board", board.latched_faults)
+        if faults:
+            raise TrialAborted(Status.DEVICE_FAULT,
+                               f"board in its safe state ({', '.join(faults)}): fix the cause, "
+                               "then clear it (stop with clear=true)")
+        self._board_resets = len(board.resets())
+
+    def _check_no_reset(self, device: str) -> None:
+        """A board that rebooted mid-trial lost what it was doing (plates unpowered, stream
+        restarted), even when no command was in flight: the trial ends, nothing is retried."""
+        board, since = self._board(), self._board_resets
+        if board is None or since is None:
+            return
+        causes = board.resets()[since:]
+        if causes:
+            raise TrialAborted(Status.DEVICE_FAULT,
+                               f"{device}: board reset ({'; '.join(causes)}) during the pick; "
+                               "the pick was abandoned, nothing retried")
 
     def _check_stop(self) -> None:
         if self._stop.is_set():

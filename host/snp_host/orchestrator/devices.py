@@ -24,6 +24,22 @@ class Diagnostics(Protocol):
     def trial_diagnostics(self) -> dict[str, Any]: ...
 
 
+@runtime_checkable
+class BoardFaults(Protocol):
+    """Optional: the controller board behind the gripper/scale/vibrator (snp_host.device.Board).
+
+    It latches faults in a safe state until the host clears them: a pick is refused while it
+    is latched; the operator's clear (`stop` with `clear: true`) clears it, and is refused
+    while a cause persists. A reset during a trial ends the trial (what the board was doing
+    is lost, even between commands)."""
+
+    def latched_faults(self) -> list[str]: ...
+
+    def clear_faults(self, names: list[str] | None = None) -> None: ...
+
+    def resets(self) -> list[str]: ...
+
+
 @dataclass
 class Devices:
     """`scale` weighs the drop tray; `pile_scale` (optional) is under the pile's container.
@@ -37,4 +53,4 @@ class Devices:
     pile_scale: Scale | None = None
     vibrator: Vibrator | None = None
     firmware_version: str = "unknown"
-    extras: dict[str, Any] = field(default_factory=dict)  # e.g. {"pile_reset": ..., "diagnostics": ...}
+    extras: dict[str, Any] = field(default_factory=dict)  # e.g. {"pile_reset", "diagnostics", "board"}

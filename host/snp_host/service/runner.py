@@ -301,7 +301,7 @@ class StationRuntime:
         self._board = board
         devices = Devices(camera=camera, arm=ZenohArm(self.session, o.station_id),
                           gripper=board.gripper, scale=board.scale, vibrator=board.vibrator,
-                          firmware_version=board.info.firmware)
+                          firmware_version=board.info.firmware, extras={"board": board})
         return devices, {"backend": "serial", "port": o.serial_port, **board.info.as_dict()}
 
     def _camera(self, cfg: Any) -> Any:

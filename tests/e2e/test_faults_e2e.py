@@ -1,0 +1,308 @@
+"""Faults that strike DURING a pick, on the whole co-simulated station: the real firmware in
+the emulator, the device link over the pty, the orchestrator's cycle, the trial store and
+Zenoh. Each fault is injected at a named moment of the pick (an operator's session watches
+tel/phase), and the test checks what an operator relies on: the trial ends with a clear
+status and error text, it is stored and published like any trial, the station is left
+safe, and once the cause is gone the next pick on the same station succeeds."""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+from collections.abc import Callable
+
+import pytest
+import zenoh
+from snp_host.service import client, codec, keys
+from snp_host.service.session import make_config
+from snp_host.store import TrialStore
+from snp_sim.demo import DemoOptions, DemoStation, published_matches_store, seed_path
+
+from ..device.conftest import pulse_for, table
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def station(tmp_path_factory):
+    """No calibration picks: the mass model is fitted from the shipped seed trials alone."""
+    out = tmp_path_factory.mktemp("faults")
+    opts = DemoOptions(material="herbs-plastic", targets_g=(), method="snp",
+                       calibration_apertures_mm=(), seed=11, out_dir=out, station_id="faults",
+                       endpoint=f"tcp/127.0.0.1:{_free_port()}",
+                       seed_dataset=seed_path("herbs-plastic"))
+    with DemoStation(opts, say=lambda _m: None) as ds:
+        ds.calibration_run()
+        ds.serve()
+        yield ds
+    assert not ds.emulator.running, "the emulator outlived the station"
+
+
+class PhaseWatch:
+    """An operator's session on the station's tel/phase: `when(phase, action)` runs `action`
+    (on its own thread, so Zenoh's callback never blocks) when that phase next starts."""
+
+    def __init__(self, endpoint: str, station_id: str) -> None:
+        self.session = zenoh.open(make_config(mode="peer", connect=(endpoint,)))
+        self._lock = threading.Lock()
+        self._armed: dict[str, threading.Event] = {}
+        self.seen: list[tuple[str, str]] = []  # (phase, state) in order
+        self.faults: list[dict] = []  # tel/fault events
+        self._subs = [
+            self.session.declare_subscriber(keys.tel(station_id, "phase"), self._on),
+            self.session.declare_subscriber(keys.tel(station_id, "fault"), self._on_fault),
+        ]
+
+    def _on_fault(self, sample: zenoh.Sample) -> None:
+        ev = codec.decode_event(sample.payload.to_bytes())
+        with self._lock:
+            self.faults.append(ev.data)
+
+    def fault_for(self, trial_id: str, timeout_s: float = 5.0) -> dict | None:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            with self._lock:
+                hit = [f for f in self.faults if f.get("trial_id") == trial_id]
+            if hit:
+                return hit[0]
+            time.sleep(0.05)
+        return None
+
+    def _on(self, sample: zenoh.Sample) -> None:
+        ev = codec.decode_event(sample.payload.to_bytes())
+        phase, state = str(ev.data["phase"]), str(ev.data["state"])
+        with self._lock:
+            self.seen.append((phase, state))
+            started = self._armed.pop(phase, None) if state == "start" else None
+        if started is not None:
+            started.set()
+
+    def when(self, phase: str, action: Callable[[], None]) -> threading.Thread:
+        started = threading.Event()
+        with self._lock:
+            self._armed[phase] = started
+        done = threading.Event()
+
+        def run() -> None:
+            if started.wait(120.0):
+                action()
+                done.set()
+
+        th = threading.Thread(target=run, daemon=True, name=f"inject-at-{phase}")
+        th.done = done  # type: ignore[attr-defined]
+        th.start()
+        return th
+
+    def close(self) -> None:
+        for sub in self._subs:
+            sub.undeclare()
+        self.session.close()
+
+
+@pytest.fixture(scope="module")
+def watch(station):
+    w = PhaseWatch(station.opts.endpoint, station.opts.station_id)
+    time.sleep(0.3)  # let the session meet the station's before the first pick
+    yield w
+    w.close()
+
+
+def _stored_ids(station: DemoStation) -> set[str]:
+    with TrialStore(station.db_path) as store:
+        return {r.trial_id for r in store.trials()}
+
+
+def _stored(station: DemoStation, trial_id: str):
+    with TrialStore(station.db_path) as store:
+        return store.get_trial(trial_id)
+
+
+def _assert_failed_clearly(station: DemoStation, watch: PhaseWatch, row, status: str) -> None:
+    """A failed pick: the operator's reply says so and names the stored trial; the trial is
+    stored and published with its status and error text; tel/fault announced it."""
+    assert row.status == status, row
+    assert row.message.startswith(f"{status}: ") and row.trial_id in row.message, row.message
+    _assert_stored_and_published(station, row.trial_id, status)
+    rec = _stored(station, row.trial_id)
+    assert rec.error and "Traceback" not in rec.error and rec.error in row.message
+    fault = watch.fault_for(row.trial_id)
+    assert fault is not None and fault["status"] == status and fault["message"] == rec.error
+
+
+def _operator_clear(station: DemoStation):
+    return client.call(station.session, station.opts.station_id, "stop", {"clear": True})
+
+
+def _assert_stored_and_published(station: DemoStation, trial_id: str, status: str) -> None:
+    rec = _stored(station, trial_id)
+    assert rec is not None, f"trial {trial_id} was not stored"
+    assert str(rec.status) == status, (rec.status, rec.error)
+    pub = station.published_trial(trial_id)
+    assert pub is not None, f"trial {trial_id} was not published"
+    assert published_matches_store(station.db_path, pub, trial_id)
+    assert pub.get("error") == rec.error
+
+
+def _wait_link_event(station: DemoStation, kind: str, since: int, timeout_s: float = 10.0):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        for ev in list(station.board.link.events)[since:]:
+            if ev.kind == kind:
+                return ev
+        time.sleep(0.02)
+    raise AssertionError(f"no {kind} link event: {[e.kind for e in station.board.link.events][since:]}")
+
+
+def _assert_safe(station: DemoStation, faulted: bool = False) -> None:
+    """Vibrator off, plates not moving (the pulse holds over board time), arm at safe height;
+    `faulted`: the board is in its latched safe state (FAULTED), else idle or stopped."""
+    emu = station.emulator
+    assert not emu.vibrator().on
+    st = station.board.gripper.state()
+    want = ("FAULTED",) if faulted else ("IDLE", "STOPPED")
+    assert getattr(st.state, "name", str(st.state)) in want, st
+    p0, t0 = emu.servo().pulse_us, emu.board_time_us()
+    while emu.board_time_us() - t0 < 300_000:  # the board runs freely while physics idles
+        time.sleep(0.05)
+    assert emu.servo().pulse_us == p0, "the plates kept moving after the trial ended"
+    assert station.devices.arm.pose().z_mm >= station.cfg.geometry.safe_z_mm - 1.0
+
+
+def _target(station: DemoStation) -> float:
+    return station.auto_targets()[1]
+
+
+def test_mcu_reset_mid_spread_is_stored_published_safe_and_the_next_pick_succeeds(station, watch):
+    emu, link = station.emulator, station.board.link
+    before = _stored_ids(station)
+    n_events = len(link.events)
+
+    def reset_once_spreading() -> None:
+        p0 = emu.servo().pulse_us
+        emu.wait_servo(lambda r: abs(r.pulse_us - p0) > 20.0, 30.0)  # the plates are opening
+        emu.inject("reset")
+
+    injector = watch.when("spread", reset_once_spreading)
+    t0 = time.monotonic()
+    row = station.pick(_target(station))
+    print(f"reset mid-spread: {row.status} after {time.monotonic() - t0:.1f} s")
+    assert injector.done.is_set(), "the reset was never injected (no spread phase seen)"
+    _assert_failed_clearly(station, watch, row, "device_fault")
+    rec = _stored(station, row.trial_id)
+    assert rec.error.startswith("gripper: board reset (EXTERNAL)"), rec.error
+    assert ("spread", "failed") in watch.seen
+    ev = _wait_link_event(station, "reset", n_events)
+    assert ev.detail["reset_flags"] == ["EXTERNAL"]
+    _wait_link_event(station, "reconnected", n_events)
+    _assert_safe(station)
+
+    row2 = station.pick(_target(station))
+    assert row2.status == "ok", row2
+    assert row2.picked_g is not None
+    _assert_stored_and_published(station, row2.trial_id, "ok")
+    after = _stored_ids(station)
+    assert before <= after and after - before == {row.trial_id, row2.trial_id}
+
+
+def test_mcu_reset_while_weighing_the_held_portion_ends_the_trial(station, watch):
+    """No board operation is in flight over the reset (the host only reads the stream): the
+    trial must still not carry on as if nothing happened."""
+    emu = station.emulator
+    injector = watch.when("weigh_held", lambda: emu.inject("reset"))
+    row = station.pick(_target(station), method="closed_loop")
+    assert injector.done.is_set()
+    _assert_failed_clearly(station, watch, row, "device_fault")
+    rec = _stored(station, row.trial_id)
+    assert "board reset" in rec.error and "EXTERNAL" in rec.error, rec.error
+    _assert_safe(station)
+
+
+def test_hx711_unplugged_while_weighing_is_a_scale_fault_then_clear_and_pick(station, watch):
+    emu, board = station.emulator, station.board
+    before = _stored_ids(station)
+    injector = watch.when("weigh_before", lambda: emu.inject("hx711_unplug"))
+    t0 = time.monotonic()
+    row = station.pick(_target(station), method="closed_loop")
+    print(f"HX711 unplugged while weighing: {row.status} after {time.monotonic() - t0:.1f} s")
+    assert injector.done.is_set()
+    _assert_failed_clearly(station, watch, row, "device_fault")
+    rec = _stored(station, row.trial_id)
+    assert rec.error.startswith("scale:") and "HX711_UNPLUGGED" in rec.error, rec.error
+    assert ("weigh_before", "failed") in watch.seen
+    assert "HX711_UNPLUGGED" in board.latched_faults()
+    _assert_safe(station, faulted=True)
+
+    # Still unplugged: the operator's clear is refused, naming the fault.
+    refused = _operator_clear(station)
+    assert not refused.ok and "HX711_UNPLUGGED" in refused.message, refused
+    # A pick on the latched board is refused before anything moves, saying what to do.
+    pulse, pose = emu.servo().pulse_us, station.devices.arm.pose()
+    blocked = station.pick(_target(station), method="closed_loop")
+    _assert_failed_clearly(station, watch, blocked, "device_fault")
+    assert "safe state" in blocked.message and "clear" in blocked.message
+    assert emu.servo().pulse_us == pulse and station.devices.arm.pose() == pose
+
+    # The operator plugs the HX711 back in and clears (refused until it samples again).
+    emu.inject("hx711_plug")
+    deadline = time.monotonic() + 10.0
+    while not (cleared := _operator_clear(station)).ok:
+        assert time.monotonic() < deadline, cleared
+        time.sleep(0.2)
+    assert board.latched_faults() == []
+    row2 = station.pick(_target(station), method="closed_loop")
+    assert row2.status == "ok", row2
+    _assert_stored_and_published(station, row2.trial_id, "ok")
+    after = _stored_ids(station)
+    assert before <= after and after - before == {row.trial_id, blocked.trial_id, row2.trial_id}
+
+
+def test_uart_corruption_during_the_spread_never_moves_outside_the_command(station, watch):
+    """A burst of corrupted bytes both ways from the descent (so the spread command itself
+    crosses it) to the lift: the servo pulse stays within what the pick commanded."""
+    emu, board, cfg = station.emulator, station.board, station.cfg
+    pts = table(board)
+    pulses: list[float] = []
+    recording = threading.Event()
+    emu.on_servo(lambda r: pulses.append(r.pulse_us) if recording.is_set() else None)
+    corrupted_before = emu.status()["uart_corrupted"]
+
+    def burst() -> None:
+        recording.set()
+        emu.inject("uart_corrupt", rate=5e-3, dir="both")
+
+    def burst_over() -> None:
+        emu.inject("uart_corrupt", rate=0.0, dir="both")
+        recording.clear()
+
+    starter = watch.when("descend", burst)
+    ender = watch.when("lift", burst_over)
+    try:
+        row = station.pick(_target(station))
+    finally:
+        burst_over()
+    assert starter.done.is_set()
+    corrupted = emu.status()["uart_corrupted"] - corrupted_before
+    print(f"corruption from descent to lift: {row.status}, {corrupted} bytes corrupted, "
+          f"link {board.link.stats}")
+    assert corrupted > 0, "the burst corrupted nothing: the test proves nothing"
+    assert row.status in ("ok", "device_fault"), row
+    if row.status == "ok":
+        assert ender.done.is_set()
+        _assert_stored_and_published(station, row.trial_id, "ok")
+    else:
+        _assert_failed_clearly(station, watch, row, "device_fault")
+        _assert_safe(station)
+    rec = _stored(station, row.trial_id)
+    mat = cfg.material(station.opts.material)
+    max_mm = min(rec.aperture_mm + (cfg.gripper.max_aperture_mm - rec.aperture_mm) * mat.spread_scale,
+                 cfg.gripper.max_aperture_mm)
+    lo_mm = min(cfg.gripper.grasp_close_mm, rec.aperture_mm)
+    lo_us, hi_us = sorted((pulse_for(pts, lo_mm), pulse_for(pts, max_mm)))
+    assert pulses, "no servo pulse changes recorded during the burst"
+    assert lo_us - 1.0 <= min(pulses) and max(pulses) <= hi_us + 1.0, \
+        (min(pulses), max(pulses), lo_us, hi_us)
