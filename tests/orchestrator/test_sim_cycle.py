@@ -38,3 +38,20 @@ def test_sim_pick_weighs_what_the_physics_dropped(sim_cycle, method):
         assert "spread" in rec.phase_s and rec.spread_max_mm > 60.0
     else:
         assert rec.plan.yaw_deg == 90.0 and "grasp" in rec.phase_s
+
+
+def test_experiment_station_takes_pile_mass_and_plates_from_the_config():
+    # The experiments' factory once built its station from built-in defaults: a config's
+    # pile mass or plate width reached the planner but not the physics.
+    from snp_host.config import load_config
+    from snp_host.orchestrator.experiments.sim_station import make_sim_station
+
+    cfg = load_config(overrides={"materials.staples.pile_mass_g": 12.0,
+                                 "gripper.plate_width_mm": 30.0})
+    h = make_sim_station("staples", 10.0, seed=4, config=cfg)
+    try:
+        pile = h.reset_pile(4)
+        assert 11.5 < pile["pile_mass_g"] < 12.5, pile
+        assert h.devices.gripper.station.gripper_geometry.plate_width_mm == 30.0
+    finally:
+        h.close()
