@@ -222,6 +222,36 @@ def test_mcu_reset_while_weighing_the_held_portion_ends_the_trial(station, watch
     _assert_safe(station)
 
 
+
+def test_hx711_unplugged_mid_spread_halts_the_pick_where_it_is(station, watch):
+    """The board latches HX711_UNPLUGGED and halts while the plates spread: the trial ends
+    there (the portion is not carried to the tray by a halted board) with the fault named."""
+    emu, board = station.emulator, station.board
+
+    def unplug_once_spreading() -> None:
+        p0 = emu.servo().pulse_us
+        emu.wait_servo(lambda r: abs(r.pulse_us - p0) > 20.0, 30.0)
+        emu.inject("hx711_unplug")
+
+    injector = watch.when("spread", unplug_once_spreading)
+    n_seen = len(watch.seen)
+    row = station.pick(_target(station))
+    assert injector.done.is_set()
+    try:
+        _assert_failed_clearly(station, watch, row, "device_fault")
+        rec = _stored(station, row.trial_id)
+        assert "HX711_UNPLUGGED" in rec.error, rec.error
+        phases = {p for p, _ in watch.seen[n_seen:]}
+        assert "transfer" not in phases and "drop" not in phases, phases
+        assert "HX711_UNPLUGGED" in board.latched_faults()
+        _assert_safe(station, faulted=True)
+    finally:  # the operator's fix, whatever the outcome, for the tests after this one
+        emu.inject("hx711_plug")
+        deadline = time.monotonic() + 10.0
+        while not _operator_clear(station).ok and time.monotonic() < deadline:
+            time.sleep(0.2)
+    assert board.latched_faults() == []
+
 def test_hx711_unplugged_while_weighing_is_a_scale_fault_then_clear_and_pick(station, watch):
     emu, board = station.emulator, station.board
     before = _stored_ids(station)

@@ -23,18 +23,21 @@ class Board:
         self.scale = BoardScale(link, rate_sps=rate_sps)
         self.vibrator = BoardVibrator(link)
         self.cleared_on_open: list[str] = []  # faults a bring-up session cleared at start
-        self._resets: list[str] = []
+        self._incidents: list[str] = []
         link.add_listener(self._on_link_event)
 
     def _on_link_event(self, ev: LinkEvent) -> None:
         if ev.kind == "reset":
             flags = ev.detail.get("reset_flags") or []
-            self._resets.append(", ".join(flags) or str(ev.detail.get("why", "unknown cause")))
+            self._incidents.append(f"reset ({', '.join(flags) or ev.detail.get('why', 'cause unknown')})")
+        elif ev.kind == "fault" and ev.detail.get("latched"):
+            self._incidents.append(f"latched {ev.detail.get('code')} (safe state)")
 
-    def resets(self) -> list[str]:
-        """The cause of every board reset since this host connected, oldest first (e.g.
-        "EXTERNAL"): a caller compares lengths to tell that the board rebooted meanwhile."""
-        return list(self._resets)
+    def incidents(self) -> list[str]:
+        """What interrupted the board since this host connected, oldest first: every reset
+        ("reset (EXTERNAL)") and latched fault ("latched HX711_UNPLUGGED (safe state)"). A
+        caller compares lengths to tell whether the board was interrupted meanwhile."""
+        return list(self._incidents)
 
     @property
     def info(self) -> BoardInfo:

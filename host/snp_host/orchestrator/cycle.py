@@ -85,7 +85,7 @@ class PickCycle:
         self._clock = clock
         self._stop = threading.Event()
         self._lock = threading.Lock()  # one trial at a time
-        self._board_resets: int | None = None  # the board's reset count when the trial began
+        self._board_incidents: int | None = None  # the board's incident count when the trial began
 
     # ---- control -------------------------------------------------------------------------
 
@@ -153,7 +153,7 @@ class PickCycle:
                     status = Status.STOPPED
                 self._safe_state(raise_arm=status is not Status.STOPPED)
             finally:
-                self._board_resets = None
+                self._board_incidents = None
             diag = self.devices.extras.get("diagnostics")
             if isinstance(diag, Diagnostics):
                 with contextlib.suppress(Exception):
@@ -389,7 +389,7 @@ class PickCycle:
 
     def _call(self, device: str, fn: Callable[..., Any], *args: Any) -> Any:
         self._check_stop()
-        self._check_no_reset(device)
+        self._check_board_uninterrupted(device)
         try:
             value = fn(*args)
         except DeviceError as exc:
@@ -400,12 +400,12 @@ class PickCycle:
             raise TrialAborted(status, msg if msg.startswith(f"{device}:") else f"{device}: {msg}") from None
         except ValueError as exc:  # a device refused an out-of-range command; nothing moved
             raise TrialAborted(Status.INVALID_REQUEST, f"{device}: {exc}") from None
-        self._check_no_reset(device)
+        self._check_board_uninterrupted(device)
         return value
 
     def _check_board_ready(self) -> None:
         """A board in its safe state refuses every motion: say so before anything moves.
-        Its reset count from here on tells whether it rebooted during this trial."""
+        Its incident count from here on tells whether it was interrupted during this trial."""
         board = self._board()
         if board is None:
             return
@@ -414,18 +414,19 @@ class PickCycle:
             raise TrialAborted(Status.DEVICE_FAULT,
                                f"board in its safe state ({', '.join(faults)}): fix the cause, "
                                "then clear it (stop with clear=true)")
-        self._board_resets = len(board.resets())
+        self._board_incidents = len(board.incidents())
 
-    def _check_no_reset(self, device: str) -> None:
-        """A board that rebooted mid-trial lost what it was doing (plates unpowered, stream
-        restarted), even when no command was in flight: the trial ends, nothing is retried."""
-        board, since = self._board(), self._board_resets
+    def _check_board_uninterrupted(self, device: str) -> None:
+        """A board that reset (lost what it was doing: plates unpowered, stream restarted) or
+        latched a fault (halted) mid-trial ends the trial, even when no command was in
+        flight: the next step would act on a board that is not where the trial left it."""
+        board, since = self._board(), self._board_incidents
         if board is None or since is None:
             return
-        causes = board.resets()[since:]
-        if causes:
+        new = board.incidents()[since:]
+        if new:
             raise TrialAborted(Status.DEVICE_FAULT,
-                               f"{device}: board reset ({'; '.join(causes)}) during the pick; "
+                               f"{device}: board {'; '.join(new)} during the pick; "
                                "the pick was abandoned, nothing retried")
 
     def _check_stop(self) -> None:

@@ -30,14 +30,14 @@ class BoardFaults(Protocol):
 
     It latches faults in a safe state until the host clears them: a pick is refused while it
     is latched; the operator's clear (`stop` with `clear: true`) clears it, and is refused
-    while a cause persists. A reset during a trial ends the trial (what the board was doing
-    is lost, even between commands)."""
+    while a cause persists. A reset or a latched fault during a trial ends the trial, even
+    between commands (a reset loses what the board was doing; a latch halts it)."""
 
     def latched_faults(self) -> list[str]: ...
 
     def clear_faults(self, names: list[str] | None = None) -> None: ...
 
-    def resets(self) -> list[str]: ...
+    def incidents(self) -> list[str]: ...
 
 
 @dataclass
