@@ -223,6 +223,26 @@ def test_mcu_reset_while_weighing_the_held_portion_ends_the_trial(station, watch
 
 
 
+
+def test_brownout_mid_move_latches_and_the_operator_clear_releases_it(station, watch):
+    """A brown-out resets the board and latches BROWNOUT_RESET: the trial names the reset,
+    the board stays in its safe state, and one operator clear (the cause is gone) frees it."""
+    emu, board = station.emulator, station.board
+    injector = watch.when("approach", lambda: emu.inject("brownout"))
+    row = station.pick(_target(station))
+    assert injector.done.is_set()
+    _assert_failed_clearly(station, watch, row, "device_fault")
+    rec = _stored(station, row.trial_id)
+    assert "BROWN_OUT" in rec.error, rec.error
+    deadline = time.monotonic() + 10.0
+    while "BROWNOUT_RESET" not in board.latched_faults():  # latched at boot, after the handshake
+        assert time.monotonic() < deadline, board.faults()
+        time.sleep(0.1)
+    _assert_safe(station, faulted=True)
+    cleared = _operator_clear(station)
+    assert cleared.ok, cleared
+    assert board.latched_faults() == []
+
 def test_hx711_unplugged_mid_spread_halts_the_pick_where_it_is(station, watch):
     """The board latches HX711_UNPLUGGED and halts while the plates spread: the trial ends
     there (the portion is not carried to the tray by a halted board) with the fault named."""
@@ -269,7 +289,7 @@ def test_hx711_unplugged_while_weighing_is_a_scale_fault_then_clear_and_pick(sta
 
     # Still unplugged: the operator's clear is refused, naming the fault.
     refused = _operator_clear(station)
-    assert not refused.ok and "HX711_UNPLUGGED" in refused.message, refused
+    assert not refused.ok and refused.code == "failed" and "HX711_UNPLUGGED" in refused.message, refused
     # A pick on the latched board is refused before anything moves, saying what to do.
     pulse, pose = emu.servo().pulse_us, station.devices.arm.pose()
     blocked = station.pick(_target(station), method="closed_loop")

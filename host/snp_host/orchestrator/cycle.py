@@ -6,6 +6,9 @@ agitate, [weigh_before,] park, capture, plan, approach, descend, spread | grasp,
 A failure in any phase ends the trial: the status names it, the station goes to its safe
 state (motion stopped, plates held, arm raised to safe height unless stopped by the
 operator) and the record is returned (and stored by the caller). Nothing is retried.
+With a controller board (Devices.extras["board"], a BoardFaults): a pick is refused before
+anything moves while the board is in its latched safe state, and a board reset or latched
+fault at any moment of the trial ends it, even with no command in flight.
 """
 
 from __future__ import annotations
@@ -426,8 +429,8 @@ class PickCycle:
         new = board.incidents()[since:]
         if new:
             raise TrialAborted(Status.DEVICE_FAULT,
-                               f"{device}: board {'; '.join(new)} during the pick; "
-                               "the pick was abandoned, nothing retried")
+                               f"board {'; '.join(new)} during the pick (noticed at the "
+                               f"{device} step); the pick was abandoned, nothing retried")
 
     def _check_stop(self) -> None:
         if self._stop.is_set():

@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from snp_host.service.commands import CommandLimits, PickCommand
+from snp_host.service.commands import CommandLimits, CommandRefused, PickCommand
 
 ExperimentStarter = Callable[[str, dict[str, Any]], tuple[str, Callable[[], dict[str, Any]]]]
 
@@ -54,7 +54,12 @@ class CycleBackend:
             hook()
 
     def clear_stop(self) -> None:
-        self.cycle.clear_stop()
+        from snp_host.interfaces import DeviceError
+
+        try:
+            self.cycle.clear_stop()  # also the board's latched faults, once their causes are gone
+        except DeviceError as exc:  # a cause persists (e.g. the HX711 still unplugged)
+            raise CommandRefused("failed", str(exc)) from None
 
     @property
     def stopped(self) -> bool:
