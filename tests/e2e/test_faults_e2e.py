@@ -44,59 +44,68 @@ def station(tmp_path_factory):
 
 
 class PhaseWatch:
-    """An operator's session on the station's tel/phase: `when(phase, action)` runs `action`
-    (on its own thread, so Zenoh's callback never blocks) when that phase next starts."""
+    """An operator's session on the station's tel/phase and tel/fault. `when(phase, action)`
+    runs `action` when that phase next starts, on its own thread (a Zenoh callback must not
+    block) and returns an Event set once the action has run."""
 
     def __init__(self, endpoint: str, station_id: str) -> None:
         self.session = zenoh.open(make_config(mode="peer", connect=(endpoint,)))
         self._lock = threading.Lock()
         self._armed: dict[str, threading.Event] = {}
-        self.seen: list[tuple[str, str]] = []  # (phase, state) in order
-        self.faults: list[dict] = []  # tel/fault events
+        self._seen: list[tuple[str, str, str]] = []  # (trial_id, phase, state) in order
+        self._faults: list[dict] = []
         self._subs = [
-            self.session.declare_subscriber(keys.tel(station_id, "phase"), self._on),
+            self.session.declare_subscriber(keys.tel(station_id, "phase"), self._on_phase),
             self.session.declare_subscriber(keys.tel(station_id, "fault"), self._on_fault),
         ]
 
-    def _on_fault(self, sample: zenoh.Sample) -> None:
-        ev = codec.decode_event(sample.payload.to_bytes())
+    def _on_phase(self, sample: zenoh.Sample) -> None:
+        d = codec.decode_event(sample.payload.to_bytes()).data
+        phase, state = str(d["phase"]), str(d["state"])
         with self._lock:
-            self.faults.append(ev.data)
-
-    def fault_for(self, trial_id: str, timeout_s: float = 5.0) -> dict | None:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            with self._lock:
-                hit = [f for f in self.faults if f.get("trial_id") == trial_id]
-            if hit:
-                return hit[0]
-            time.sleep(0.05)
-        return None
-
-    def _on(self, sample: zenoh.Sample) -> None:
-        ev = codec.decode_event(sample.payload.to_bytes())
-        phase, state = str(ev.data["phase"]), str(ev.data["state"])
-        with self._lock:
-            self.seen.append((phase, state))
+            self._seen.append((str(d["trial_id"]), phase, state))
             started = self._armed.pop(phase, None) if state == "start" else None
         if started is not None:
             started.set()
 
-    def when(self, phase: str, action: Callable[[], None]) -> threading.Thread:
-        started = threading.Event()
+    def _on_fault(self, sample: zenoh.Sample) -> None:
+        d = codec.decode_event(sample.payload.to_bytes()).data
+        with self._lock:
+            self._faults.append(d)
+
+    def when(self, phase: str, action: Callable[[], None]) -> threading.Event:
+        started, done = threading.Event(), threading.Event()
         with self._lock:
             self._armed[phase] = started
-        done = threading.Event()
 
         def run() -> None:
             if started.wait(120.0):
                 action()
                 done.set()
 
-        th = threading.Thread(target=run, daemon=True, name=f"inject-at-{phase}")
-        th.done = done  # type: ignore[attr-defined]
-        th.start()
-        return th
+        threading.Thread(target=run, daemon=True, name=f"inject-at-{phase}").start()
+        return done
+
+    def phases(self, trial_id: str, timeout_s: float = 2.0,
+               until: tuple[str, str] | None = None) -> list[tuple[str, str]]:
+        """(phase, state) of one trial, in order (waiting up to `timeout_s` for `until`)."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            with self._lock:
+                got = [(p, st) for tid, p, st in self._seen if tid == trial_id]
+            if until is None or until in got or time.monotonic() > deadline:
+                return got
+            time.sleep(0.05)
+
+    def fault_for(self, trial_id: str, timeout_s: float = 5.0) -> dict | None:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            with self._lock:
+                hit = [f for f in self._faults if f.get("trial_id") == trial_id]
+            if hit:
+                return hit[0]
+            time.sleep(0.05)
+        return None
 
     def close(self) -> None:
         for sub in self._subs:
@@ -187,15 +196,15 @@ def test_mcu_reset_mid_spread_is_stored_published_safe_and_the_next_pick_succeed
         emu.wait_servo(lambda r: abs(r.pulse_us - p0) > 20.0, 30.0)  # the plates are opening
         emu.inject("reset")
 
-    injector = watch.when("spread", reset_once_spreading)
+    injected = watch.when("spread", reset_once_spreading)
     t0 = time.monotonic()
     row = station.pick(_target(station))
     print(f"reset mid-spread: {row.status} after {time.monotonic() - t0:.1f} s")
-    assert injector.done.is_set(), "the reset was never injected (no spread phase seen)"
+    assert injected.is_set(), "the reset was never injected (no spread phase seen)"
     _assert_failed_clearly(station, watch, row, "device_fault")
     rec = _stored(station, row.trial_id)
     assert rec.error.startswith("gripper: board reset (EXTERNAL)"), rec.error
-    assert ("spread", "failed") in watch.seen
+    assert ("spread", "failed") in watch.phases(row.trial_id, until=("spread", "failed"))
     ev = _wait_link_event(station, "reset", n_events)
     assert ev.detail["reset_flags"] == ["EXTERNAL"]
     _wait_link_event(station, "reconnected", n_events)
@@ -213,24 +222,25 @@ def test_mcu_reset_while_weighing_the_held_portion_ends_the_trial(station, watch
     """No board operation is in flight over the reset (the host only reads the stream): the
     trial must still not carry on as if nothing happened."""
     emu = station.emulator
-    injector = watch.when("weigh_held", lambda: emu.inject("reset"))
+    before = _stored_ids(station)
+    injected = watch.when("weigh_held", lambda: emu.inject("reset"))
     row = station.pick(_target(station), method="closed_loop")
-    assert injector.done.is_set()
+    assert injected.is_set()
     _assert_failed_clearly(station, watch, row, "device_fault")
     rec = _stored(station, row.trial_id)
-    assert "board reset" in rec.error and "EXTERNAL" in rec.error, rec.error
+    assert "board reset (EXTERNAL)" in rec.error, rec.error
+    assert [a.kind for a in rec.actions] == [], "the trial went on after the reset"
     _assert_safe(station)
-
-
+    assert _stored_ids(station) - before == {row.trial_id} and before <= _stored_ids(station)
 
 
 def test_brownout_mid_move_latches_and_the_operator_clear_releases_it(station, watch):
     """A brown-out resets the board and latches BROWNOUT_RESET: the trial names the reset,
     the board stays in its safe state, and one operator clear (the cause is gone) frees it."""
     emu, board = station.emulator, station.board
-    injector = watch.when("approach", lambda: emu.inject("brownout"))
+    injected = watch.when("approach", lambda: emu.inject("brownout"))
     row = station.pick(_target(station))
-    assert injector.done.is_set()
+    assert injected.is_set()
     _assert_failed_clearly(station, watch, row, "device_fault")
     rec = _stored(station, row.trial_id)
     assert "BROWN_OUT" in rec.error, rec.error
@@ -243,6 +253,7 @@ def test_brownout_mid_move_latches_and_the_operator_clear_releases_it(station, w
     assert cleared.ok, cleared
     assert board.latched_faults() == []
 
+
 def test_hx711_unplugged_mid_spread_halts_the_pick_where_it_is(station, watch):
     """The board latches HX711_UNPLUGGED and halts while the plates spread: the trial ends
     there (the portion is not carried to the tray by a halted board) with the fault named."""
@@ -253,15 +264,14 @@ def test_hx711_unplugged_mid_spread_halts_the_pick_where_it_is(station, watch):
         emu.wait_servo(lambda r: abs(r.pulse_us - p0) > 20.0, 30.0)
         emu.inject("hx711_unplug")
 
-    injector = watch.when("spread", unplug_once_spreading)
-    n_seen = len(watch.seen)
+    injected = watch.when("spread", unplug_once_spreading)
     row = station.pick(_target(station))
-    assert injector.done.is_set()
+    assert injected.is_set()
     try:
         _assert_failed_clearly(station, watch, row, "device_fault")
         rec = _stored(station, row.trial_id)
         assert "HX711_UNPLUGGED" in rec.error, rec.error
-        phases = {p for p, _ in watch.seen[n_seen:]}
+        phases = {p for p, _ in watch.phases(row.trial_id, until=("spread", "failed"))}
         assert "transfer" not in phases and "drop" not in phases, phases
         assert "HX711_UNPLUGGED" in board.latched_faults()
         _assert_safe(station, faulted=True)
@@ -272,18 +282,23 @@ def test_hx711_unplugged_mid_spread_halts_the_pick_where_it_is(station, watch):
             time.sleep(0.2)
     assert board.latched_faults() == []
 
+
 def test_hx711_unplugged_while_weighing_is_a_scale_fault_then_clear_and_pick(station, watch):
+    """What the operator does after a latched board fault: fix the cause (plug the HX711
+    back in), then send `stop` with `clear: true` (`snp_host.service.client.call(session,
+    station, "stop", {"clear": True})`), which clears the board's latched faults; it is
+    refused, naming them, while the cause persists (until the HX711 samples again)."""
     emu, board = station.emulator, station.board
     before = _stored_ids(station)
-    injector = watch.when("weigh_before", lambda: emu.inject("hx711_unplug"))
+    injected = watch.when("weigh_before", lambda: emu.inject("hx711_unplug"))
     t0 = time.monotonic()
     row = station.pick(_target(station), method="closed_loop")
     print(f"HX711 unplugged while weighing: {row.status} after {time.monotonic() - t0:.1f} s")
-    assert injector.done.is_set()
+    assert injected.is_set()
     _assert_failed_clearly(station, watch, row, "device_fault")
     rec = _stored(station, row.trial_id)
     assert rec.error.startswith("scale:") and "HX711_UNPLUGGED" in rec.error, rec.error
-    assert ("weigh_before", "failed") in watch.seen
+    assert ("weigh_before", "failed") in watch.phases(row.trial_id, until=("weigh_before", "failed"))
     assert "HX711_UNPLUGGED" in board.latched_faults()
     _assert_safe(station, faulted=True)
 
@@ -323,26 +338,26 @@ def test_uart_corruption_during_the_spread_never_moves_outside_the_command(stati
 
     def burst() -> None:
         recording.set()
-        emu.inject("uart_corrupt", rate=5e-3, dir="both")
+        emu.inject("uart_corrupt", rate=1e-2, dir="both")
 
     def burst_over() -> None:
         emu.inject("uart_corrupt", rate=0.0, dir="both")
         recording.clear()
 
-    starter = watch.when("descend", burst)
-    ender = watch.when("lift", burst_over)
+    started = watch.when("descend", burst)
+    ended = watch.when("lift", burst_over)
     try:
         row = station.pick(_target(station))
     finally:
         burst_over()
-    assert starter.done.is_set()
+    assert started.is_set()
     corrupted = emu.status()["uart_corrupted"] - corrupted_before
     print(f"corruption from descent to lift: {row.status}, {corrupted} bytes corrupted, "
           f"link {board.link.stats}")
     assert corrupted > 0, "the burst corrupted nothing: the test proves nothing"
     assert row.status in ("ok", "device_fault"), row
     if row.status == "ok":
-        assert ender.done.is_set()
+        assert ended.is_set()
         _assert_stored_and_published(station, row.trial_id, "ok")
     else:
         _assert_failed_clearly(station, watch, row, "device_fault")
