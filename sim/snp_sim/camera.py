@@ -20,6 +20,17 @@ from snp_sim.station import SimStation
 D435_640x480 = Intrinsics(fx=383.0, fy=383.0, cx=320.0, cy=240.0, width=640, height=480)
 
 
+def d435_like(width_px: int, height_px: int) -> Intrinsics:
+    """The D435's 640 x 480 depth intrinsics at another resolution (the station's
+    `camera.width_px`, `camera.height_px`): the same horizontal field of view, square pixels,
+    principal point at the centre. 640 x 480 gives D435_640x480 exactly."""
+    if not (width_px >= 16 and height_px >= 16):
+        raise ValueError(f"camera resolution must be at least 16 x 16 px, got {width_px} x {height_px}")
+    f = D435_640x480.fx * width_px / D435_640x480.width
+    return Intrinsics(fx=f, fy=f, cx=width_px / 2, cy=height_px / 2, width=int(width_px),
+                      height=int(height_px))
+
+
 @dataclass(frozen=True)
 class DepthNoise:
     subpixel_px: float = 0.08

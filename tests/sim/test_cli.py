@@ -33,3 +33,22 @@ def test_sim_render_writes_a_16_bit_depth_png(tmp_path, capsys):
     # The container floor is the surface: 600 mm away under the camera.
     assert abs(int(depth[240, 320]) - 600) <= 3
     assert cv2.imread(str(rgb)).shape == (480, 640, 3)
+
+
+def test_sim_render_takes_the_camera_resolution_from_the_config(tmp_path):
+    # [camera] width_px / height_px were validated at load and then ignored by the simulator.
+    from pathlib import Path
+
+    import snp_host
+
+    shipped = (Path(snp_host.__file__).parent / "station.toml").read_text()
+    assert "width_px = 640" in shipped and "height_px = 480" in shipped
+    cfg = tmp_path / "station.toml"
+    cfg.write_text(shipped.replace("width_px = 640", "width_px = 320")
+                   .replace("height_px = 480", "height_px = 240"))
+    out = tmp_path / "depth.png"
+    assert main(["sim", "render", "--material", "staples", "--seed", "1", "--physics", "fast",
+                 "--config", str(cfg), "--out", str(out)]) == 0
+    depth = cv2.imread(str(out), cv2.IMREAD_UNCHANGED)
+    assert depth.shape == (240, 320)
+    assert abs(int(depth[120, 160]) - 600) <= 3      # the same surface, half the pixels

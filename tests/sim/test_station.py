@@ -4,7 +4,7 @@ import pytest
 from snp_host.interfaces import Pose, pixel_to_station_mm, station_to_pixel
 from snp_sim.arm import SimArm
 from snp_sim.bodies import J_LEFT, J_RIGHT
-from snp_sim.camera import SimCamera
+from snp_sim.camera import D435_640x480, SimCamera, d435_like
 from snp_sim.gripper import SimGripper
 from snp_sim.materials import material
 from snp_sim.scale import SimScale
@@ -116,7 +116,8 @@ def test_servo_pulse_drives_the_plates(empty):
         s.set_servo_pulse_us(4000.0)
 
 
-def test_depth_converts_back_to_the_height_of_a_known_box(empty):
+@pytest.mark.parametrize("size_px", [(640, 480), (320, 240), (848, 480)])
+def test_depth_converts_back_to_the_height_of_a_known_box(empty, size_px):
     s = empty
     SimArm(s).move_to(Pose(0.0, 200.0, 150.0, 0.0), 400.0)
     st = s.settings
@@ -125,8 +126,10 @@ def test_depth_converts_back_to_the_height_of_a_known_box(empty):
     vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=s.client)
     box = pb.createMultiBody(0, col, vis, [st.u(40), st.u(-30), st.u(12.5)], physicsClientId=s.client)
     try:
-        frame = SimCamera(s).capture()
-        assert frame.depth_mm.dtype == np.uint16
+        k = d435_like(*size_px)
+        assert size_px != (640, 480) or k == D435_640x480
+        frame = SimCamera(s, k).capture()
+        assert frame.depth_mm.dtype == np.uint16 and frame.depth_mm.shape == size_px[::-1]
         k = frame.intrinsics
         # Box top centre in the image, then back to station coordinates.
         x_px, y_px = station_to_pixel(frame, 40.0, -30.0, 25.0)

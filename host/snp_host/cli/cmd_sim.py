@@ -54,13 +54,18 @@ def _trial(args: argparse.Namespace) -> int:
 def _render(args: argparse.Namespace) -> int:
     import cv2
     import numpy as np
-    from snp_sim.camera import SimCamera
+    from snp_sim.camera import SimCamera, d435_like
+    from snp_sim.devices import sim_devices
     from snp_sim.settings import preset
-    from snp_sim.station import SimStation
 
-    with SimStation(args.material, seed=args.seed, protrusion_mm=args.protrusion_mm,
-                    settings=preset(args.physics)) as st:
-        frame = SimCamera(st, rgb=args.rgb is not None).capture()
+    from snp_host.config import load_config
+
+    # The station the trials run on (layout, pile mass, camera resolution from the config).
+    cfg = load_config(args.config)
+    st, _ = sim_devices(args.material, args.protrusion_mm, args.seed, cfg, preset(args.physics))
+    with st:
+        frame = SimCamera(st, d435_like(cfg.camera.width_px, cfg.camera.height_px),
+                          rgb=args.rgb is not None).capture()
     if not cv2.imwrite(args.out, frame.depth_mm):
         raise OSError(f"could not write {args.out}")
     if args.rgb is not None and frame.rgb is not None:
@@ -99,3 +104,4 @@ def register(cli: Cli) -> None:
     _common(r)
     r.add_argument("--out", required=True, help="depth PNG (16-bit, mm)")
     r.add_argument("--rgb", default=None, help="also write an RGB PNG here")
+    r.add_argument("--config", default=None, help="station TOML (default: shipped)")

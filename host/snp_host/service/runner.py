@@ -257,7 +257,7 @@ class StationRuntime:
         if o.serial_port is not None:
             return self._serial_devices(cfg)
         from snp_sim.arm import SimArm
-        from snp_sim.camera import SimCamera
+        from snp_sim.camera import SimCamera, d435_like
         from snp_sim.gripper import SimGripper
         from snp_sim.scale import SimScale
         from snp_sim.station import Layout, SimStation
@@ -277,7 +277,8 @@ class StationRuntime:
         else:
             raise ValueError(f"arm backend must be sim or zenoh, not {o.arm!r}")
         container = cfg.materials[o.sim_material].pile == "container"
-        devices = Devices(camera=SimCamera(st, seed=o.seed), arm=arm, gripper=SimGripper(st),
+        k = d435_like(cfg.camera.width_px, cfg.camera.height_px)
+        devices = Devices(camera=SimCamera(st, k, seed=o.seed), arm=arm, gripper=SimGripper(st),
                           scale=SimScale(st, "tray", seed=o.seed),
                           pile_scale=SimScale(st, "container", seed=o.seed),
                           vibrator=SimVibrator(st) if container else None,
@@ -309,7 +310,9 @@ class StationRuntime:
         if spec == "realsense":
             from snp_host.cameras.realsense import RealSenseCamera
 
-            return RealSenseCamera(surface_mm=float(cfg.geometry.camera_height_mm))
+            return RealSenseCamera(surface_mm=float(cfg.geometry.camera_height_mm),
+                                   width=cfg.camera.width_px, height=cfg.camera.height_px,
+                                   fps=cfg.camera.fps)
         if spec.startswith("frames:"):
             from snp_host.cameras.recorded import RecordedCamera
 
