@@ -50,7 +50,10 @@ def sim_devices(material: str, protrusion_mm: float | None, seed: int, config: A
     from snp_host.orchestrator.devices import Devices
 
     mat_cfg = config.material(material)
-    spec = make_material(material, protrusion_mm, pile_mass_g=mat_cfg.pile_mass_g)
+    # The config describes the material (its protrusion is the mass model's feature), so the
+    # simulated items follow it unless a trial asks for another length.
+    spec = make_material(material, mat_cfg.protrusion_mm if protrusion_mm is None else protrusion_mm,
+                         pile_mass_g=mat_cfg.pile_mass_g)
     g = config.gripper
     geo = GripperGeometry(plate_width_mm=g.plate_width_mm, plate_thickness_mm=g.plate_thickness_mm,
                           max_aperture_mm=g.max_aperture_mm)

@@ -55,3 +55,9 @@ def test_experiment_station_takes_pile_mass_and_plates_from_the_config():
         assert h.devices.gripper.station.gripper_geometry.plate_width_mm == 30.0
     finally:
         h.close()
+    cfg6 = load_config(overrides={"materials.staples.protrusion_mm": 6.0})
+    h = make_sim_station("staples", None, seed=4, config=cfg6)
+    try:
+        assert h.devices.gripper.station.material.protrusion_mm == 6.0
+    finally:
+        h.close()
