@@ -88,6 +88,7 @@ class CameraConfig:
     width_px: int = _f(640, lo=16, hi=8192)
     height_px: int = _f(480, lo=16, hi=8192)
     fps: int = _f(15, lo=1, hi=300)
+    sim_depth_noise: bool = _f(False)  # simulated camera only: stereo depth noise and holes
 
 
 @dataclass(frozen=True)

@@ -10,6 +10,7 @@ with z^2 (stereo: sigma = z^2 * subpixel / (fx * baseline), 0.08 px, 50 mm basel
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pybullet as pb
@@ -102,3 +103,9 @@ class SimCamera:
 
     def close(self) -> None:
         return None
+
+
+def sim_camera(station: SimStation, camera_cfg: Any, seed: int = 0, rgb: bool = False) -> SimCamera:
+    """The station config's camera (`[camera]`: resolution, `sim_depth_noise`) in the simulator."""
+    return SimCamera(station, d435_like(camera_cfg.width_px, camera_cfg.height_px),
+                     noise=DepthNoise() if camera_cfg.sim_depth_noise else None, seed=seed, rgb=rgb)

@@ -142,7 +142,7 @@ class DemoStation:
         from snp_host.orchestrator import Devices
 
         from snp_sim.arm import SimArm
-        from snp_sim.camera import SimCamera, d435_like
+        from snp_sim.camera import sim_camera
         from snp_sim.cosim import (
             CoSimGripper,
             CoSimScale,
@@ -188,8 +188,7 @@ class DemoStation:
         self.stack.callback(cosim.close)
         container = cfg.materials[opts.material].pile == "container"
         self.devices = Devices(
-            camera=SimCamera(st, d435_like(cfg.camera.width_px, cfg.camera.height_px), seed=opts.seed),
-            arm=SimArm(st),
+            camera=sim_camera(st, cfg.camera, seed=opts.seed), arm=SimArm(st),
             gripper=CoSimGripper(board.gripper, cosim),
             scale=SimScale(st, "tray", seed=opts.seed), pile_scale=CoSimScale(board.scale, cosim),
             vibrator=CoSimVibrator(board.vibrator, cosim) if container else None,

@@ -8,7 +8,7 @@ from typing import Any
 
 from snp_sim.arm import SimArm
 from snp_sim.bodies import GripperGeometry
-from snp_sim.camera import SimCamera, d435_like
+from snp_sim.camera import sim_camera
 from snp_sim.gripper import SimGripper
 from snp_sim.materials import material as make_material
 from snp_sim.scale import SimScale
@@ -60,8 +60,7 @@ def sim_devices(material: str, protrusion_mm: float | None, seed: int, config: A
     st = SimStation(spec, seed=seed, settings=settings, layout=Layout.from_config(config),
                     gripper=geo, cache_dir=cache_dir)
     devices = Devices(
-        camera=SimCamera(st, d435_like(config.camera.width_px, config.camera.height_px), seed=seed),
-        arm=SimArm(st), gripper=SimGripper(st),
+        camera=sim_camera(st, config.camera, seed=seed), arm=SimArm(st), gripper=SimGripper(st),
         scale=SimScale(st, "tray", seed=seed), pile_scale=SimScale(st, "container", seed=seed),
         vibrator=SimVibrator(st), firmware_version="sim",
         extras={"diagnostics": SimDiagnostics(st), "pile_reset": SimPileReset(st)})

@@ -116,33 +116,62 @@ def test_servo_pulse_drives_the_plates(empty):
         s.set_servo_pulse_us(4000.0)
 
 
-@pytest.mark.parametrize("size_px", [(640, 480), (320, 240), (848, 480)])
-def test_depth_converts_back_to_the_height_of_a_known_box(empty, size_px):
+@pytest.fixture
+def known_box(empty):
+    """A 25 mm tall box at (40, -30) on the empty station, the gripper out of view."""
     s = empty
     SimArm(s).move_to(Pose(0.0, 200.0, 150.0, 0.0), 400.0)
     st = s.settings
-    half = [st.u(20), st.u(15), st.u(12.5)]   # a 25 mm tall box at (40, -30)
+    half = [st.u(20), st.u(15), st.u(12.5)]
     col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=s.client)
     vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=s.client)
     box = pb.createMultiBody(0, col, vis, [st.u(40), st.u(-30), st.u(12.5)], physicsClientId=s.client)
-    try:
-        k = d435_like(*size_px)
-        assert size_px != (640, 480) or k == D435_640x480
-        frame = SimCamera(s, k).capture()
-        assert frame.depth_mm.dtype == np.uint16 and frame.depth_mm.shape == size_px[::-1]
-        k = frame.intrinsics
-        # Box top centre in the image, then back to station coordinates.
-        x_px, y_px = station_to_pixel(frame, 40.0, -30.0, 25.0)
-        h = frame.surface_mm - float(frame.depth_mm[int(round(y_px)), int(round(x_px))])
-        assert h == pytest.approx(25.0, abs=1.0)
-        assert y_px > k.cy  # station -y is image +y
-        # Floor next to the box is at height ~0 (the container floor is the surface).
-        fx, fy = station_to_pixel(frame, -30.0, 30.0, 0.0)
-        assert frame.surface_mm - float(frame.depth_mm[int(fy), int(fx)]) == pytest.approx(0.0, abs=1.5)
-        xs, ys = pixel_to_station_mm(frame, x_px, y_px, 25.0)
-        assert xs == pytest.approx(40.0, abs=0.01) and ys == pytest.approx(-30.0, abs=0.01)
-    finally:
-        pb.removeBody(box, physicsClientId=s.client)
+    yield s
+    pb.removeBody(box, physicsClientId=s.client)
+
+
+@pytest.mark.parametrize("size_px", [(640, 480), (320, 240), (848, 480)])
+def test_depth_converts_back_to_the_height_of_a_known_box(known_box, size_px):
+    s = known_box
+    k = d435_like(*size_px)
+    assert size_px != (640, 480) or k == D435_640x480
+    frame = SimCamera(s, k).capture()
+    assert frame.depth_mm.dtype == np.uint16 and frame.depth_mm.shape == size_px[::-1]
+    k = frame.intrinsics
+    # Box top centre in the image, then back to station coordinates.
+    x_px, y_px = station_to_pixel(frame, 40.0, -30.0, 25.0)
+    h = frame.surface_mm - float(frame.depth_mm[int(round(y_px)), int(round(x_px))])
+    assert h == pytest.approx(25.0, abs=1.0)
+    assert y_px > k.cy  # station -y is image +y
+    # Floor next to the box is at height ~0 (the container floor is the surface).
+    fx, fy = station_to_pixel(frame, -30.0, 30.0, 0.0)
+    assert frame.surface_mm - float(frame.depth_mm[int(fy), int(fx)]) == pytest.approx(0.0, abs=1.5)
+    xs, ys = pixel_to_station_mm(frame, x_px, y_px, 25.0)
+    assert xs == pytest.approx(40.0, abs=0.01) and ys == pytest.approx(-30.0, abs=0.01)
+
+
+def test_depth_noise_from_the_config_keeps_the_box_height_and_makes_holes_at_its_edges(known_box):
+    from snp_host.config import load_config
+    from snp_sim.camera import sim_camera
+
+    s = known_box
+    clean = sim_camera(s, load_config().camera).capture()
+    noisy = sim_camera(s, load_config(overrides={"camera.sim_depth_noise": True}).camera,
+                       seed=1).capture()
+    both = (clean.depth_mm > 0) & (noisy.depth_mm > 0)
+    err = noisy.depth_mm[both].astype(float) - clean.depth_mm[both]
+    assert 0.8 < err.std() < 3.0            # stereo RMS at 575-600 mm: ~1.4 mm
+    holes = (noisy.depth_mm == 0) & (clean.depth_mm > 0)
+    assert 0 < holes.mean() < 0.01
+    x_px, y_px = station_to_pixel(noisy, 40.0, -30.0, 25.0)
+    top = noisy.depth_mm[int(y_px) - 8:int(y_px) + 8, int(x_px) - 8:int(x_px) + 8]
+    assert noisy.surface_mm - float(np.median(top[top > 0])) == pytest.approx(25.0, abs=1.0)
+    d = clean.depth_mm.astype(float)
+    edge = np.zeros(d.shape, dtype=bool)    # the pixel after a > 8 mm step, as a stereo camera loses it
+    edge[:, 1:] |= np.abs(np.diff(d, axis=1)) > 8.0
+    edge[1:, :] |= np.abs(np.diff(d, axis=0)) > 8.0
+    assert edge.sum() > 100
+    assert holes[edge].mean() > 0.15 and holes[~edge].mean() < 0.005   # 30 % against 0.2 %
 
 
 def test_tipped_herb_pile_stays_on_the_picking_area():

@@ -54,7 +54,7 @@ def _trial(args: argparse.Namespace) -> int:
 def _render(args: argparse.Namespace) -> int:
     import cv2
     import numpy as np
-    from snp_sim.camera import SimCamera, d435_like
+    from snp_sim.camera import sim_camera
     from snp_sim.devices import sim_devices
     from snp_sim.settings import preset
 
@@ -64,8 +64,7 @@ def _render(args: argparse.Namespace) -> int:
     cfg = load_config(args.config)
     st, _ = sim_devices(args.material, args.protrusion_mm, args.seed, cfg, preset(args.physics))
     with st:
-        frame = SimCamera(st, d435_like(cfg.camera.width_px, cfg.camera.height_px),
-                          rgb=args.rgb is not None).capture()
+        frame = sim_camera(st, cfg.camera, seed=args.seed, rgb=args.rgb is not None).capture()
     if not cv2.imwrite(args.out, frame.depth_mm):
         raise OSError(f"could not write {args.out}")
     if args.rgb is not None and frame.rgb is not None:

@@ -257,7 +257,7 @@ class StationRuntime:
         if o.serial_port is not None:
             return self._serial_devices(cfg)
         from snp_sim.arm import SimArm
-        from snp_sim.camera import SimCamera, d435_like
+        from snp_sim.camera import sim_camera
         from snp_sim.gripper import SimGripper
         from snp_sim.scale import SimScale
         from snp_sim.station import Layout, SimStation
@@ -277,8 +277,7 @@ class StationRuntime:
         else:
             raise ValueError(f"arm backend must be sim or zenoh, not {o.arm!r}")
         container = cfg.materials[o.sim_material].pile == "container"
-        k = d435_like(cfg.camera.width_px, cfg.camera.height_px)
-        devices = Devices(camera=SimCamera(st, k, seed=o.seed), arm=arm, gripper=SimGripper(st),
+        devices = Devices(camera=sim_camera(st, cfg.camera, seed=o.seed), arm=arm, gripper=SimGripper(st),
                           scale=SimScale(st, "tray", seed=o.seed),
                           pile_scale=SimScale(st, "container", seed=o.seed),
                           vibrator=SimVibrator(st) if container else None,
