@@ -23,9 +23,9 @@ import time
 from collections.abc import Callable
 from typing import Any, TypeVar
 
-from snp_host.interfaces import MassReading, MoveResult, SpreadResult
+from snp_host.interfaces import DeviceError, MassReading, MoveResult, SpreadResult
 
-from snp_sim.emulator import Emulator
+from snp_sim.emulator import Emulator, EmulatorError
 from snp_sim.station import SimStation
 
 T = TypeVar("T")
@@ -37,6 +37,7 @@ class CoSimStation(SimStation):
     _board: Emulator | None = None
     _resetting = False
     _anchored = False
+    board_lost: str | None = None  # why the board went away mid-run, if it did
 
     def attach_board(self, board: Emulator, sync_period_s: float = 0.02,
                      idle_release_s: float = 0.15, load_tau_s: float = 0.25) -> None:
@@ -63,11 +64,13 @@ class CoSimStation(SimStation):
         self._idle_thread.start()
 
     def detach_board(self) -> None:
+        idle_stop = getattr(self, "_idle_stop", None)
+        if idle_stop is not None:  # also when the board went away on its own
+            idle_stop.set()
+            self._idle_thread.join(timeout=2.0)
         board = self._board
         if board is None:
             return
-        self._idle_stop.set()
-        self._idle_thread.join(timeout=2.0)
         with self.lock:
             if self._anchored and board.running:
                 board.set_pacing(True)
@@ -102,23 +105,38 @@ class CoSimStation(SimStation):
         with self.lock:
             if not self._anchored:
                 # Board time ran in real time while we idled: hold it, continue from there.
-                board.set_pacing("lockstep")
-                self._offset_us = board.board_time_us() - self.sim_time_s * 1e6
-                self._anchored = True
+                try:
+                    board.set_pacing("lockstep")
+                    self._offset_us = board.board_time_us() - self.sim_time_s * 1e6
+                    self._anchored = True
+                except EmulatorError as exc:
+                    self._board_gone(exc)
             while n > 0:
                 m = min(n, self._sync_steps - self._pending_steps)
                 super().step(m)
                 n -= m
                 self._pending_steps += m
-                if self._pending_steps >= self._sync_steps:
+                if self._pending_steps >= self._sync_steps and self._board is not None:
                     self._sync(board)
             self._last_step_wall = time.monotonic()
+
+    def _board_gone(self, exc: Exception) -> None:
+        """The emulated board stopped (closed, crashed, unplugged): physics goes on without
+        it, as a station's does when its Arduino is pulled; the host's link notices the
+        silence itself and fails what waits on the board (a DeviceError, trial stored)."""
+        self._board = None
+        self._anchored = False
+        self.board_lost = str(exc)
 
     def _sync(self, board: Emulator) -> None:
         t0 = time.perf_counter()
         self._pending_steps = 0
-        board.step_to(self.sim_time_s * 1e6 + self._offset_us)
-        pulse_us = board.servo().pulse_us
+        try:
+            board.step_to(self.sim_time_s * 1e6 + self._offset_us)
+            pulse_us = board.servo().pulse_us
+        except EmulatorError as exc:
+            self._board_gone(exc)
+            return
         if pulse_us > 0:  # 0 until the firmware has started the PWM
             self.set_servo_pulse_us(pulse_us)
         raw_g = self.container_load_g()
@@ -127,7 +145,11 @@ class CoSimStation(SimStation):
         else:
             dt_s = self._sync_steps * self.settings.dt_s
             self._load_g += (raw_g - self._load_g) * (1.0 - math.exp(-dt_s / self._load_tau_s))
-        board.set_load_g(self._load_g)
+        try:
+            board.set_load_g(self._load_g)
+        except EmulatorError as exc:
+            self._board_gone(exc)
+            return
         self.sync_count += 1
         self.sync_wall_s += time.perf_counter() - t0
 
@@ -137,8 +159,16 @@ class CoSimStation(SimStation):
                 board = self._board
                 idle = time.monotonic() - self._last_step_wall > self._idle_release_s
                 if board is not None and self._anchored and idle and board.running:
-                    board.set_pacing(True)  # real time, so heartbeats go on
+                    try:
+                        board.set_pacing(True)  # real time, so heartbeats go on
+                    except EmulatorError as exc:
+                        self._board_gone(exc)
                     self._anchored = False
+
+
+class CoSimTimeout(DeviceError, TimeoutError):
+    """A board-waiting call outlived its wall-clock budget: a device failure for the cycle
+    (its trial is stored), still a TimeoutError for anyone catching that."""
 
 
 class CoSimulation:
@@ -165,7 +195,7 @@ class CoSimulation:
         deadline = time.monotonic() + timeout_s
         while worker.is_alive():
             if time.monotonic() > deadline:
-                raise TimeoutError(f"{getattr(fn, '__name__', fn)} did not finish in {timeout_s} s")
+                raise CoSimTimeout(f"{getattr(fn, '__name__', fn)} did not finish in {timeout_s} s")
             self.station.step(self.station._sync_steps)
         if "error" in box:
             raise box["error"]

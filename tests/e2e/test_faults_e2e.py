@@ -371,3 +371,26 @@ def test_uart_corruption_during_the_spread_never_moves_outside_the_command(stati
     assert pulses, "no servo pulse changes recorded during the burst"
     assert lo_us - 1.0 <= min(pulses) and max(pulses) <= hi_us + 1.0, \
         (min(pulses), max(pulses), lo_us, hi_us)
+
+
+def test_board_gone_mid_spread_is_a_stored_device_fault_not_a_lost_trial(station, watch):
+    """The board vanishes (USB pulled: the emulator closed, its pty gone) while the plates
+    spread. Last in this module: the station has no board afterwards."""
+    emu = station.emulator
+    before = _stored_ids(station)
+
+    def pull_once_spreading() -> None:
+        p0 = emu.servo().pulse_us
+        emu.wait_servo(lambda r: abs(r.pulse_us - p0) > 20.0, 30.0)
+        emu.close()
+
+    injected = watch.when("spread", pull_once_spreading)
+    t0 = time.monotonic()
+    row = station.pick(_target(station))
+    print(f"board gone mid-spread: {row.status} after {time.monotonic() - t0:.1f} s: {row.message}")
+    assert injected.wait(10.0)  # closing the emulator may outlast the failed pick
+    _assert_failed_clearly(station, watch, row, "device_fault")
+    rec = _stored(station, row.trial_id)
+    assert rec.error.startswith("gripper:"), rec.error
+    assert station.devices.arm.pose().z_mm >= station.cfg.geometry.safe_z_mm - 1.0
+    assert _stored_ids(station) - before == {row.trial_id} and before <= _stored_ids(station)

@@ -255,6 +255,8 @@ class DeviceLink:
 
     def submit(self, msg: sp.Message, timeout_s: float | None = None) -> _Op:
         timeout_s = self.link_timeout_s if timeout_s is None else timeout_s
+        if self.silent and not self._ready.is_set():  # gone, and reconnecting has not worked
+            raise LinkError(f"{msg.NAME}: board silent for over {self.link_timeout_s} s, reconnecting")
         if not self._ready.wait(max(timeout_s, self.handshake_timeout_s)):
             raise LinkError(f"{msg.NAME}: link not ready (board resetting or silent)")
         size = len(sp.encode_frame(msg, 0))
@@ -268,7 +270,15 @@ class DeviceLink:
             op = _Op(msg, self._seq)
             self._seq = (self._seq + 1) & 0xFF
             self._window.append(op)
-            self._send_op(op)
+            try:
+                self._send_op(op)
+            except LinkError:
+                # The caller is told it failed: it must never be sent later. Its sequence
+                # number never reached the board: resynchronise with a handshake.
+                self._window.remove(op)
+                self._space.notify_all()
+                self._need_handshake.set()
+                raise
         return op
 
     def result(self, op: _Op, timeout_s: float | None = None) -> sp.Message:
@@ -570,16 +580,17 @@ class DeviceLink:
         next_ping_board_us = 0.0
         while not self._stop.wait(0.02):
             now = time.monotonic()
-            if self._need_handshake.is_set() and self.info is not None:
-                self._need_handshake.clear()
-                self._rehandshake()
-                continue
-            self._retransmit(now)
+            # Before any re-handshake: one that keeps failing (port gone) must not hide it.
             if not self.silent and self.info is not None and \
                     now - self._last_rx_wall > self.link_timeout_s:
                 self.silent = True
                 self._emit("board_silent", for_s=round(now - self._last_rx_wall, 3))
                 self._fail_all(LinkError(f"board silent for {self.link_timeout_s} s"))
+            if self._need_handshake.is_set() and self.info is not None:
+                self._need_handshake.clear()
+                self._rehandshake()
+                continue
+            self._retransmit(now)
             # Ping every period of wall time *or* of board time, whichever comes first: the
             # board's heartbeat timeout runs on its own clock, which may outrun the wall
             # (a free-running or fast lock-stepped emulator).
@@ -603,9 +614,12 @@ class DeviceLink:
                                    f"{self.max_retries} retransmissions")
             else:
                 failed = None
-                for op in list(self._window):
-                    self._send_op(op)
-                    self.stats.retransmits += 1
+                try:
+                    for op in list(self._window):
+                        self._send_op(op)
+                        self.stats.retransmits += 1
+                except LinkError:
+                    pass  # the port refused the write (unplugged?): counted as a try all the same
         if failed is not None:
             self._fail_all(failed)
             self._need_handshake.set()  # resynchronise sequence numbers with the board
@@ -616,6 +630,7 @@ class DeviceLink:
         except (LinkError, SchemaMismatchError) as exc:
             self._emit("reconnect_failed", error=str(exc))
             self._need_handshake.set()
+            self._stop.wait(0.5)  # a port that refuses writes fails at once: do not spin
             return
         self._emit("reconnected", reset_flags=info.reset_flags)
         if self._stream_params is not None:
