@@ -326,22 +326,27 @@ def test_hx711_unplugged_while_weighing_is_a_scale_fault_then_clear_and_pick(sta
     assert before <= after and after - before == {row.trial_id, blocked.trial_id, row2.trial_id}
 
 
-def test_uart_corruption_during_the_spread_never_moves_outside_the_command(station, watch):
-    """A burst of corrupted bytes both ways from the descent (so the spread command itself
-    crosses it) to the lift: the servo pulse stays within what the pick commanded."""
+def test_uart_corruption_and_loss_during_the_spread_never_move_outside_the_command(station, watch):
+    """A burst of corrupted and dropped bytes both ways from the descent (so the spread
+    command itself crosses it) to the lift: the servo pulse stays within what the pick
+    commanded, and the pick completes or fails clearly."""
     emu, board, cfg = station.emulator, station.board, station.cfg
     pts = table(board)
     pulses: list[float] = []
     recording = threading.Event()
     emu.on_servo(lambda r: pulses.append(r.pulse_us) if recording.is_set() else None)
-    corrupted_before = emu.status()["uart_corrupted"]
+    st0 = emu.status()
+    corrupted_before, dropped_before = st0["uart_corrupted"], st0["uart_dropped"]
 
     def burst() -> None:
         recording.set()
-        emu.inject("uart_corrupt", rate=1e-2, dir="both")
+        emu.inject("uart_corrupt", rate=1e-2, dir="to_host")  # sample batches, replies
+        emu.inject("uart_corrupt", rate=5e-2, dir="to_board")  # the few command bytes
+        emu.inject("uart_drop", rate=3e-3, dir="both")
 
     def burst_over() -> None:
         emu.inject("uart_corrupt", rate=0.0, dir="both")
+        emu.inject("uart_drop", rate=0.0, dir="both")
         recording.clear()
 
     started = watch.when("descend", burst)
@@ -351,9 +356,10 @@ def test_uart_corruption_during_the_spread_never_moves_outside_the_command(stati
     finally:
         burst_over()
     assert started.is_set()
-    corrupted = emu.status()["uart_corrupted"] - corrupted_before
+    st = emu.status()
+    corrupted = st["uart_corrupted"] - corrupted_before
     print(f"corruption from descent to lift: {row.status}, {corrupted} bytes corrupted, "
-          f"link {board.link.stats}")
+          f"{st['uart_dropped'] - dropped_before} dropped, link {board.link.stats}")
     assert corrupted > 0, "the burst corrupted nothing: the test proves nothing"
     assert row.status in ("ok", "device_fault"), row
     if row.status == "ok":
