@@ -153,3 +153,27 @@ def test_closed_loop_returns_excess_before_dropping(cfg):
     # the open-loop pick at the same aperture overshoots by far more
     open_rec, _, _ = run(cfg, method="snp", aperture_mm=rec.actions[0].aperture_mm)
     assert abs(rec.picked_g - 8.0) < abs(open_rec.picked_g * 1.5 - 8.0)
+
+
+def test_a_bug_mid_trial_is_a_stored_internal_error_with_the_station_safe(cfg, monkeypatch, caplog):
+    # An exception that is not a station failure (here a planner bug after the grasp began)
+    # used to escape run(): no record, nothing published, the arm left in the pile.
+    devices, ledger = bench_devices()
+    tel = Recorder()
+    cycle = PickCycle(devices, cfg, tel)
+    real_close = devices.gripper.move_to
+
+    def buggy_move(aperture_mm, speed_mm_s):
+        if devices.arm.pose().z_mm < cfg.geometry.safe_z_mm:     # in the pile
+            raise ZeroDivisionError("division by zero in a new feature")
+        return real_close(aperture_mm, speed_mm_s)
+
+    monkeypatch.setattr(devices.gripper, "move_to", buggy_move)
+    rec = cycle.run(PickRequest(method="gi", material="staples", aperture_mm=40))
+    assert rec.status is Status.INTERNAL_ERROR
+    assert rec.error == "internal error: ZeroDivisionError: division by zero in a new feature"
+    assert [p["trial_id"] for t, p in tel.events if t == "trial"] == [rec.trial_id]
+    assert devices.arm.pose().z_mm == cfg.geometry.safe_z_mm
+    assert "internal error" in caplog.text and "Traceback" in caplog.text
+    monkeypatch.setattr(devices.gripper, "move_to", real_close)
+    assert cycle.run(PickRequest(method="gi", material="staples", aperture_mm=40)).status is Status.OK

@@ -15,10 +15,11 @@ API (for `snp sim trial`, the Zenoh service and the experiment runner)
     rec = cycle.run(PickRequest(method="closed_loop", material="staples", target_g=5.0, model=m))
     TrialStore("trials.db").add_trial(rec)         # the caller stores (the runner does)
 
-- `PickCycle.run(req) -> TrialRecord` never raises for station failures: `rec.status` is a
-  `Status` (ok, no_pick, target_out_of_range, invalid_request, aperture_not_reached,
-  scale_not_settled, arm_error, device_fault, stopped) and `rec.error` says why; the
-  station is left in its safe state. One trial at a time (`busy`).
+- `PickCycle.run(req) -> TrialRecord` never raises: `rec.status` is a `Status` (ok,
+  no_pick, target_out_of_range, invalid_request, aperture_not_reached, scale_not_settled,
+  arm_error, device_fault, stopped, and internal_error for a bug in the host software,
+  logged with its traceback) and `rec.error` says why; the station is left in its safe
+  state. One trial at a time (`busy`).
 - `PickCycle.stop()` from any thread: halts arm and gripper at once; the trial ends
   STOPPED; latched until `clear_stop()`.
 - `PickCycle.tare()` zeroes the tray (and pile) scale. `cycle.config` is the StationConfig

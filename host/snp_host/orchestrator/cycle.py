@@ -14,6 +14,7 @@ fault at any moment of the trial ends it, even with no command in flight.
 from __future__ import annotations
 
 import contextlib
+import logging
 import threading
 import time
 import uuid
@@ -35,6 +36,8 @@ from snp_host.orchestrator.records import (
     TrialRecord,
 )
 from snp_host.orchestrator.version import software_version
+
+_log = logging.getLogger(__name__)
 
 ARM_POSITION_TOLERANCE_MM = 5.0  # a reached pose further than this from the command is an arm error
 
@@ -136,7 +139,7 @@ class PickCycle:
     # ---- the trial -----------------------------------------------------------------------
 
     def run(self, req: PickRequest) -> TrialRecord:
-        """Run one pick; never raises for station failures (they are in the record's status)."""
+        """Run one pick; never raises: station failures, and bugs, are in the record's status."""
         with self._lock:
             t = _Trial(req=req, trial_id=uuid.uuid4().hex, started_at=self._clock())
             t0 = time.perf_counter()
@@ -155,6 +158,10 @@ class PickCycle:
                 if status is not Status.STOPPED and self._stop.is_set():
                     status = Status.STOPPED
                 self._safe_state(raise_arm=status is not Status.STOPPED)
+            except Exception as exc:  # a bug, not a station failure: still stored, still safe
+                _log.exception("trial %s: internal error", t.trial_id)
+                status, error = Status.INTERNAL_ERROR, f"internal error: {type(exc).__name__}: {exc}"
+                self._safe_state(raise_arm=True)
             finally:
                 self._board_incidents = None
             diag = self.devices.extras.get("diagnostics")

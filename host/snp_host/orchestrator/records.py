@@ -26,6 +26,7 @@ class Status(enum.StrEnum):
     ARM_ERROR = "arm_error"
     DEVICE_FAULT = "device_fault"                # camera/gripper/scale/vibrator fault or lost link
     STOPPED = "stopped"                          # stop() from another thread
+    INTERNAL_ERROR = "internal_error"            # a bug in the host software (logged with its traceback)
 
 
 @dataclass(frozen=True)
