@@ -7,7 +7,6 @@ safe, and once the cause is gone the next pick on the same station succeeds."""
 
 from __future__ import annotations
 
-import socket
 import threading
 import time
 from collections.abc import Callable
@@ -17,30 +16,16 @@ import zenoh
 from snp_host.service import client, codec, keys
 from snp_host.service.session import make_config
 from snp_host.store import TrialStore
-from snp_sim.demo import DemoOptions, DemoStation, published_matches_store, seed_path
+from snp_sim.demo import DemoStation, published_matches_store
 
 from ..device.conftest import pulse_for, table
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+from .conftest import served_station
 
 
 @pytest.fixture(scope="module")
 def station(tmp_path_factory):
     """No calibration picks: the mass model is fitted from the shipped seed trials alone."""
-    out = tmp_path_factory.mktemp("faults")
-    opts = DemoOptions(material="herbs-plastic", targets_g=(), method="snp",
-                       calibration_apertures_mm=(), seed=11, out_dir=out, station_id="faults",
-                       endpoint=f"tcp/127.0.0.1:{_free_port()}",
-                       seed_dataset=seed_path("herbs-plastic"))
-    with DemoStation(opts, say=lambda _m: None) as ds:
-        ds.calibration_run()
-        ds.serve()
-        yield ds
-    assert not ds.emulator.running, "the emulator outlived the station"
+    yield from served_station(tmp_path_factory.mktemp("faults"), "faults", 11, ())
 
 
 class PhaseWatch:

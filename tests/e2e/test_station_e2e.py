@@ -1,7 +1,6 @@
 """The whole chain: emulator (real firmware) -> pty -> device link -> simulator -> planner ->
 orchestrator -> trial store -> Zenoh, checked by a subscriber written here."""
 
-import socket
 import threading
 
 import pytest
@@ -9,28 +8,14 @@ import zenoh
 from snp_host.service import codec, keys
 from snp_host.service.session import make_config
 from snp_host.store import TrialStore
-from snp_sim.demo import DemoOptions, DemoStation, published_matches_store, seed_path
+from snp_sim.demo import published_matches_store
 
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+from .conftest import served_station
 
 
 @pytest.fixture(scope="module")
 def station(tmp_path_factory):
-    out = tmp_path_factory.mktemp("e2e")
-    opts = DemoOptions(material="herbs-plastic", targets_g=(), method="snp",
-                       calibration_apertures_mm=(30.0, 45.0, 60.0),
-                       seed=3, out_dir=out, station_id="e2e",
-                       endpoint=f"tcp/127.0.0.1:{_free_port()}",
-                       seed_dataset=seed_path("herbs-plastic"))
-    with DemoStation(opts, say=lambda _m: None) as ds:
-        ds.calibration = ds.calibration_run()
-        ds.serve()
-        yield ds
-    assert not ds.emulator.running, "the emulator outlived the station"
+    yield from served_station(tmp_path_factory.mktemp("e2e"), "e2e", 3, (30.0, 45.0, 60.0))
 
 
 @pytest.fixture(scope="module")
