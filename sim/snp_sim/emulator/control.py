@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import json
 import socket
@@ -37,10 +38,13 @@ class ControlClient:
         with self._lock:
             rid = str(next(self._ids))
             line = json.dumps({"cmd": cmd, "id": rid, **params}) + "\n"
-            old = self._sock.gettimeout()
-            if timeout_s is not None:
-                self._sock.settimeout(timeout_s)
+            old = None
+            # Everything that touches the socket is inside the try: `close()` from another
+            # thread (a board pulled mid-request) makes even settimeout fail, with EBADF.
             try:
+                old = self._sock.gettimeout()
+                if timeout_s is not None:
+                    self._sock.settimeout(timeout_s)
                 self._sock.sendall(line.encode())
                 while True:
                     raw = self._rbuf.readline()
@@ -54,13 +58,16 @@ class ControlClient:
                         break
             except TimeoutError as exc:
                 raise EmulatorError(f"emulator did not answer {cmd!r} in time") from exc
+            except ValueError as exc:  # a line cut off as the socket died, or a closed file
+                raise EmulatorError(f"control socket failed during {cmd!r}: {exc}") from exc
             except OSError as exc:
                 if isinstance(exc, EmulatorError):
                     raise
                 raise EmulatorError(f"control socket failed during {cmd!r}: {exc}") from exc
             finally:
-                if timeout_s is not None:
-                    self._sock.settimeout(old)
+                if timeout_s is not None and old is not None:
+                    with contextlib.suppress(OSError):
+                        self._sock.settimeout(old)
         if not reply.get("ok"):
             raise EmulatorError(f"emulator refused {cmd!r}: {reply.get('error', 'unknown error')}")
         reply.pop("ok", None)

@@ -214,9 +214,10 @@ class Emulator:
     # ------------------------------------------------------------------- control
 
     def _req(self, cmd: str, timeout_s: float | None = None, **params: Any) -> dict[str, Any]:
-        if self._ctl is None:
-            raise EmulatorError("emulator not started")
-        return self._ctl.request(cmd, timeout_s=timeout_s, **params)
+        ctl = self._ctl  # read once: close() from another thread sets it to None
+        if ctl is None:
+            raise EmulatorError("emulator not started (or closed)")
+        return ctl.request(cmd, timeout_s=timeout_s, **params)
 
     def status(self) -> dict[str, Any]:
         return self._req("status")
