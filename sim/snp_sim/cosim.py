@@ -258,7 +258,10 @@ class CoSimVibrator:
 
     def vibrate(self, duty: float, duration_s: float) -> None:
         self._cosim.run_blocking(self._v.vibrate, duty, duration_s)
-        pin = self._cosim.board.vibrator()
+        try:
+            pin = self._cosim.board.vibrator()   # the simulated pin: the emulator itself
+        except EmulatorError as exc:              # gone (board pulled) between the two calls
+            raise DeviceError(f"vibrator: the board is gone: {exc}") from exc
         if pin.on:
             # The firmware runs the motor and switches it off on its own after duration_s of
             # board time; physics shakes at the duty the pin shows for the same span.

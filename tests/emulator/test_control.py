@@ -18,6 +18,7 @@ def server(tmp_path):
     t = threading.Thread(target=lambda: conns.append(srv.accept()[0]), daemon=True)
     t.start()
     yield path
+    t.join(2.0)                      # the client has connected: accept returns
     for c in conns:
         c.close()
     srv.close()
@@ -48,3 +49,20 @@ def test_a_client_closed_during_a_request_is_an_emulator_error(server):
     c.close()
     t.join(3.0)
     assert not t.is_alive() and len(err) == 1 and isinstance(err[0], EmulatorError), err
+
+
+def test_vibrating_on_a_board_pulled_meanwhile_is_a_device_fault(emu):
+    # The co-simulated vibrator reads the board's pin from the emulator after the command:
+    # a board gone between the two had raised EmulatorError, which the cycle does not catch.
+    from types import SimpleNamespace
+
+    from snp_host.interfaces import DeviceError
+    from snp_sim.cosim import CoSimVibrator
+
+    sent = []
+    cosim = SimpleNamespace(run_blocking=lambda fn, *a: fn(*a), board=emu, station=None)
+    vib = CoSimVibrator(SimpleNamespace(vibrate=lambda d, s: sent.append((d, s))), cosim)
+    emu.close()
+    with pytest.raises(DeviceError, match="vibrator: the board is gone"):
+        vib.vibrate(0.8, 0.5)
+    assert sent == [(0.8, 0.5)]
