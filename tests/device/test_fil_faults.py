@@ -177,3 +177,24 @@ def test_uart_byte_loss_never_moves_wrongly(emu, board):
         assert r.aperture_mm == pytest.approx(target, abs=0.01)
         assert abs(frame.pulse_us - pulse_for(pts, target)) <= 1.0
     assert done >= 15 and board.link.ring.stats().duplicated == 0
+
+
+def test_first_move_after_a_reset_is_slewed_from_where_the_plates_were(emu, board):
+    # The firmware cannot know the plates' position after a boot, so its first move is a
+    # jump at full servo speed: the host sends the last reported aperture first.
+    pts = table(board)
+    board.gripper.move_to(60.0, 200.0)
+    time.sleep(1.2)                                   # a heartbeat after the move
+    n = len(board.link.events)
+    emu.inject("reset")
+    wait_event(board.link, "reconnected", 3.0, n, emu)
+    assert board.gripper.reanchor_mm == pytest.approx(60.0, abs=0.5)
+    pulses: list[float] = []
+    emu.on_servo(lambda r: pulses.append(r.pulse_us))
+    board.gripper.move_to(20.0, 40.0)                 # 1 s of slew from 60 mm
+    seen = [p for p in pulses if p > 0]
+    assert seen and seen[0] == pytest.approx(pulse_for(pts, 60.0), abs=3.0), seen[:5]
+    lo, hi = sorted((pulse_for(pts, 60.0), pulse_for(pts, 20.0)))
+    ramp = {round(p) for p in seen if lo + 5 < p < hi - 5}
+    assert len(ramp) >= 10, seen                     # a slew, not one jump
+    assert board.gripper.reanchor_mm is None

@@ -6,7 +6,7 @@ import snp_protocol as sp
 
 from snp_host.device.config import BoardConfig
 from snp_host.device.errors import CommandRejected
-from snp_host.device.link import DeviceLink, Waiter
+from snp_host.device.link import DeviceLink, LinkEvent, Waiter
 from snp_host.interfaces import DeviceError, MoveResult, SpreadResult
 
 _MAX_SPEED_MM_S = 500.0
@@ -14,7 +14,12 @@ _MARGIN_S = 2.0  # board-time slack over the nominal duration of a move
 
 
 class BoardGripper:
-    """Implements snp_host.interfaces.Gripper. Nothing a reset interrupted is re-sent."""
+    """Implements snp_host.interfaces.Gripper. Nothing a reset interrupted is re-sent.
+
+    After a board reset the firmware does not know where the plates are, so its first move
+    is a jump at the servo's full speed. The first move or spread asked for after a reset is
+    therefore preceded by a jump to where the board last reported the plates (the servo went
+    limp there), so that the motion asked for is slewed from it."""
 
     def __init__(self, link: DeviceLink) -> None:
         self.link = link
@@ -22,6 +27,28 @@ class BoardGripper:
         self.refresh_limits()
         self.last_pulse_us = 0
         self.last_phases: list[sp.Message] = []
+        self.reanchor_mm: float | None = None  # due after a reset: the plates' last aperture
+        self._moved = False   # a move ended in this boot, so heartbeats report real apertures
+        link.add_listener(self._on_link_event)
+
+    def _on_link_event(self, ev: LinkEvent) -> None:
+        if ev.kind in ("move_done", "spread_done"):
+            self._moved = True
+        elif ev.kind == "reset":
+            hb = self.link.last_heartbeat  # still the old boot's: the reset is seen first
+            if self._moved and hb is not None:   # (before any move a boot reports 0 mm)
+                self.reanchor_mm = float(hb.aperture_mm)
+            self._moved = False
+
+    def _reanchor(self) -> None:
+        mm = self.reanchor_mm
+        if mm is None:
+            return
+        mm = min(max(mm, self.min_aperture_mm), self.max_aperture_mm)
+        w = self._start(sp.SetAperture(aperture_mm=mm, speed_mm_s=self.max_speed_mm_s or 100.0),
+                        "move_done")
+        self.link.wait(w, _MARGIN_S)      # the first move after boot: move_done after 0.5 s
+        self.reanchor_mm = None
 
     def refresh_limits(self) -> None:
         self.min_aperture_mm = self.config.get("SOFT_MIN_MM")
@@ -66,6 +93,7 @@ class BoardGripper:
     def move_to(self, aperture_mm: float, speed_mm_s: float) -> MoveResult:
         self._check("aperture", aperture_mm)
         self._check_speed("speed", speed_mm_s)
+        self._reanchor()
         here = self.aperture_mm()
         w = self._start(sp.SetAperture(aperture_mm=aperture_mm, speed_mm_s=speed_mm_s),
                            "move_done")
@@ -82,6 +110,7 @@ class BoardGripper:
         self._check_speed("close speed", close_speed_mm_s)
         if not 0 <= dwell_s <= 60:
             raise ValueError(f"dwell {dwell_s} s outside [0, 60] s")
+        self._reanchor()
         here = self.aperture_mm()
         msg = sp.Spread(max_mm=max_mm, open_speed_mm_s=open_speed_mm_s, dwell_s=dwell_s,
                         close_mm=close_mm, close_speed_mm_s=close_speed_mm_s)
