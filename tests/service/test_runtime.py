@@ -76,6 +76,15 @@ def test_cli_station_pick_monitor_and_clean_exit(tmp_path):
         mon = subprocess.run(_snp("monitor", "--once", "--connect", ep), capture_output=True,
                              text=True, timeout=30)
         assert mon.returncode == 0 and "cli1" in mon.stdout and "alive" in mon.stdout
+        out = subprocess.run(_snp("stop", "--station", "cli1", "--json", "--connect", ep),
+                             capture_output=True, text=True, timeout=30)
+        assert out.returncode == 0 and json.loads(out.stdout)["data"]["stopped"] is True
+        out = subprocess.run(_snp("pick", "--station", "cli1", "--target-g", "5", "--json",
+                                  "--connect", ep), capture_output=True, text=True, timeout=30)
+        assert out.returncode == 1 and json.loads(out.stdout)["error"]["code"] == "stopped"
+        out = subprocess.run(_snp("stop", "--station", "cli1", "--clear", "--connect", ep),
+                             capture_output=True, text=True, timeout=30)
+        assert out.returncode == 0 and "stop cleared" in out.stdout, out.stderr
     finally:
         st.send_signal(signal.SIGTERM)
         try:
