@@ -20,28 +20,19 @@ def register(cli: Cli) -> None:
     add_zenoh_args(p, listens=False)
 
 
-class CommandFailed(ValueError):
-    """The station answered with an error (or not at all)."""
-
-
 def _run(args: argparse.Namespace) -> int:
-    import json
-
     import zenoh
 
+    from snp_host.cli.replies import json_or_refusal
     from snp_host.service import client
     from snp_host.service.cli_args import client_config
 
     with zenoh.open(client_config(args)) as session:
         r = client.pick(session, args.station, args.target_g, args.method, args.material,
                         timeout_s=args.timeout_s)
-    if args.json:
-        print(json.dumps({"ok": r.ok, "station": r.station, "data": r.data,
-                          "error": None if r.ok else {"code": r.code, "message": r.message},
-                          "round_trip_s": r.round_trip_s}, indent=2))
-        return 0 if r.ok else 1
-    if not r.ok:
-        raise CommandFailed(f"{args.station}: {r.code}: {r.message}")
+    code = json_or_refusal(r, args.json)
+    if code is not None:
+        return code
     d = r.data
     print(f"{args.station}: trial {d.get('trial_id')} {d.get('method')} {d.get('material')} "
           f"target {d.get('target_g')} g picked {d.get('picked_g')} g "
