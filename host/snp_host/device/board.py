@@ -57,16 +57,13 @@ class Board:
 
     def faults(self) -> list[str]:
         """Faults active on the board now (latched ones stay until `clear_faults`)."""
-        st = self.gripper.state()
-        return [f.name for f in type(st.faults) if f & st.faults]
+        return _fault_names(self.gripper.state())
 
     def latched_faults(self) -> list[str]:
         """The faults holding the board in its safe state (FAULTED: nothing moves until
         `clear_faults`); [] when it is not in it."""
         st = self.gripper.state()
-        if st.state != sp.GripperState.FAULTED:
-            return []
-        return [f.name for f in type(st.faults) if f & st.faults]
+        return _fault_names(st) if st.state == sp.GripperState.FAULTED else []
 
     def clear_faults(self, names: list[str] | None = None) -> None:
         """Clear latched faults (all when `names` is None); the board refuses (FAULTED) while
@@ -93,3 +90,8 @@ class Board:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _fault_names(state: sp.Message) -> list[str]:
+    """The fault bits set in a state reply, by name."""
+    return [f.name for f in type(state.faults) if f & state.faults]
