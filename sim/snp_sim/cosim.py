@@ -37,7 +37,6 @@ class CoSimStation(SimStation):
     _board: Emulator | None = None
     _resetting = False
     _anchored = False
-    board_lost: str | None = None  # why the board went away mid-run, if it did
 
     def attach_board(self, board: Emulator, sync_period_s: float = 0.02,
                      idle_release_s: float = 0.15, load_tau_s: float = 0.25) -> None:
@@ -109,8 +108,8 @@ class CoSimStation(SimStation):
                     board.set_pacing("lockstep")
                     self._offset_us = board.board_time_us() - self.sim_time_s * 1e6
                     self._anchored = True
-                except EmulatorError as exc:
-                    self._board_gone(exc)
+                except EmulatorError:
+                    self._board_gone()
             while n > 0:
                 m = min(n, self._sync_steps - self._pending_steps)
                 super().step(m)
@@ -120,35 +119,30 @@ class CoSimStation(SimStation):
                     self._sync(board)
             self._last_step_wall = time.monotonic()
 
-    def _board_gone(self, exc: Exception) -> None:
+    def _board_gone(self) -> None:
         """The emulated board stopped (closed, crashed, unplugged): physics goes on without
         it, as a station's does when its Arduino is pulled; the host's link notices the
         silence itself and fails what waits on the board (a DeviceError, trial stored)."""
         self._board = None
         self._anchored = False
-        self.board_lost = str(exc)
 
     def _sync(self, board: Emulator) -> None:
         t0 = time.perf_counter()
         self._pending_steps = 0
-        try:
+        try:  # the board: its time, its servo pulse in, the container's load out
             board.step_to(self.sim_time_s * 1e6 + self._offset_us)
             pulse_us = board.servo().pulse_us
-        except EmulatorError as exc:
-            self._board_gone(exc)
-            return
-        if pulse_us > 0:  # 0 until the firmware has started the PWM
-            self.set_servo_pulse_us(pulse_us)
-        raw_g = self.container_load_g()
-        if self._load_g is None:
-            self._load_g = raw_g
-        else:
-            dt_s = self._sync_steps * self.settings.dt_s
-            self._load_g += (raw_g - self._load_g) * (1.0 - math.exp(-dt_s / self._load_tau_s))
-        try:
+            if pulse_us > 0:  # 0 until the firmware has started the PWM
+                self.set_servo_pulse_us(pulse_us)
+            raw_g = self.container_load_g()
+            if self._load_g is None:
+                self._load_g = raw_g
+            else:
+                dt_s = self._sync_steps * self.settings.dt_s
+                self._load_g += (raw_g - self._load_g) * (1.0 - math.exp(-dt_s / self._load_tau_s))
             board.set_load_g(self._load_g)
-        except EmulatorError as exc:
-            self._board_gone(exc)
+        except EmulatorError:
+            self._board_gone()
             return
         self.sync_count += 1
         self.sync_wall_s += time.perf_counter() - t0
@@ -161,8 +155,8 @@ class CoSimStation(SimStation):
                 if board is not None and self._anchored and idle and board.running:
                     try:
                         board.set_pacing(True)  # real time, so heartbeats go on
-                    except EmulatorError as exc:
-                        self._board_gone(exc)
+                    except EmulatorError:
+                        self._board_gone()
                     self._anchored = False
 
 
