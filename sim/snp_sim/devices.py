@@ -44,11 +44,9 @@ class SimPileReset:
                 "generate_wall_s": st.pile_generate_wall_s}
 
 
-def sim_devices(material: str, protrusion_mm: float | None, seed: int, config: Any,
-                settings: SimSettings = ACCURATE, cache_dir: Path | None = None) -> Any:
-    """(station, Devices) for `snp_host.orchestrator.PickCycle` on the simulated station."""
-    from snp_host.orchestrator.devices import Devices
-
+def sim_station(material: str, protrusion_mm: float | None, seed: int, config: Any,
+                settings: SimSettings = ACCURATE, cache_dir: Path | None = None) -> SimStation:
+    """The simulated station a station config describes (material, pile, plates, layout)."""
     mat_cfg = config.material(material)
     # The config describes the material (its protrusion is the mass model's feature), so the
     # simulated items follow it unless a trial asks for another length.
@@ -57,8 +55,16 @@ def sim_devices(material: str, protrusion_mm: float | None, seed: int, config: A
     g = config.gripper
     geo = GripperGeometry(plate_width_mm=g.plate_width_mm, plate_thickness_mm=g.plate_thickness_mm,
                           max_aperture_mm=g.max_aperture_mm)
-    st = SimStation(spec, seed=seed, settings=settings, layout=Layout.from_config(config),
-                    gripper=geo, cache_dir=cache_dir)
+    return SimStation(spec, seed=seed, settings=settings, layout=Layout.from_config(config),
+                      gripper=geo, cache_dir=cache_dir)
+
+
+def sim_devices(material: str, protrusion_mm: float | None, seed: int, config: Any,
+                settings: SimSettings = ACCURATE, cache_dir: Path | None = None) -> Any:
+    """(station, Devices) for `snp_host.orchestrator.PickCycle` on the simulated station."""
+    from snp_host.orchestrator.devices import Devices
+
+    st = sim_station(material, protrusion_mm, seed, config, settings, cache_dir)
     devices = Devices(
         camera=sim_camera(st, config.camera, seed=seed), arm=SimArm(st), gripper=SimGripper(st),
         scale=SimScale(st, "tray", seed=seed), pile_scale=SimScale(st, "container", seed=seed),

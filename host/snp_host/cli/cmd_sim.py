@@ -55,15 +55,14 @@ def _render(args: argparse.Namespace) -> int:
     import cv2
     import numpy as np
     from snp_sim.camera import sim_camera
-    from snp_sim.devices import sim_devices
+    from snp_sim.devices import sim_station
     from snp_sim.settings import preset
 
     from snp_host.config import load_config
 
     # The station the trials run on (layout, pile mass, camera resolution from the config).
     cfg = load_config(args.config)
-    st, _ = sim_devices(args.material, args.protrusion_mm, args.seed, cfg, preset(args.physics))
-    with st:
+    with sim_station(args.material, args.protrusion_mm, args.seed, cfg, preset(args.physics)) as st:
         frame = sim_camera(st, cfg.camera, seed=args.seed, rgb=args.rgb is not None).capture()
     if not cv2.imwrite(args.out, frame.depth_mm):
         raise OSError(f"could not write {args.out}")
