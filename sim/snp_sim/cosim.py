@@ -13,6 +13,10 @@ as to a real Arduino. A host call that waits on the board (a move, a spread, a t
 a settled reading) must let physics run meanwhile: `CoSimulation.run_blocking` runs it
 on a worker thread while the caller's thread steps the station, which keeps every
 pybullet call on one thread at a time.
+
+The vibrator pin is read at every sync too: the physics shakes the container whenever, and
+only while, the pin is on (SimStation.vibrate's model), whoever switched it: a reset, the
+firmware's safe state or a pulled board stop the shaking within one sync period.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ import math
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any, TypeVar
 
 from snp_host.interfaces import DeviceError, MassReading, MoveResult, SpreadResult
@@ -31,12 +36,30 @@ from snp_sim.station import SimStation
 T = TypeVar("T")
 
 
+class _PinOff(Exception):
+    """Ends a shake from inside its physics step: the vibrator pin went off (or the board away)."""
+
+
+@dataclass(frozen=True)
+class Shake:
+    """One span of shaking physics, as the world saw it (board time, us)."""
+
+    duty: float
+    start_board_us: float
+    end_board_us: float
+    ended_by: str   # "pin_off" | "board_gone" | "max_s"
+
+
 class CoSimStation(SimStation):
     """A SimStation whose physics steps also advance an attached emulated board."""
 
     _board: Emulator | None = None
     _resetting = False
     _anchored = False
+    _shaking = False
+    pin_duty = 0.0   # the vibrator pin at the last sync (0: off)
+    _shake_duty = 0.0  # what the physics shakes at
+    MAX_SHAKE_S = 61.0  # the firmware's longest run is 60 s: one shake covers any run
 
     def attach_board(self, board: Emulator, sync_period_s: float = 0.02,
                      idle_release_s: float = 0.15, load_tau_s: float = 0.25) -> None:
@@ -49,8 +72,11 @@ class CoSimStation(SimStation):
             self._load_tau_s = load_tau_s
             self._load_g: float | None = None
             self._resetting = False
-            self._sync_steps = max(1, int(round(sync_period_s / self.settings.dt_s)))
+            self._sync_period_s = sync_period_s
+            self._sync_steps = self._steps_per_sync(self.settings.dt_s)
             self._pending_steps = 0
+            self.pin_duty = 0.0
+            self.shakes: list[Shake] = []
             self._anchored = False
             self._offset_us = 0.0
             self._last_step_wall = time.monotonic()
@@ -96,9 +122,14 @@ class CoSimStation(SimStation):
                 self._pending_steps = 0
                 self._load_g = None
 
+    def _steps_per_sync(self, dt_s: float) -> int:
+        return max(1, int(round(self._sync_period_s / dt_s)))
+
     def step(self, n: int = 1) -> None:
         board = self._board
         if board is None or self._resetting:
+            if self._shaking and board is None:
+                raise _PinOff("board_gone")
             super().step(n)
             return
         with self.lock:
@@ -111,13 +142,48 @@ class CoSimStation(SimStation):
                 except EmulatorError:
                     self._board_gone()
             while n > 0:
-                m = min(n, self._sync_steps - self._pending_steps)
+                per_sync = self._steps_per_sync(self._dt_s)  # the shake runs at another step
+                m = max(1, min(n, per_sync - self._pending_steps))
                 super().step(m)
                 n -= m
                 self._pending_steps += m
-                if self._pending_steps >= self._sync_steps and self._board is not None:
+                if self._pending_steps >= per_sync and self._board is not None:
                     self._sync(board)
+                    if self._shaking and self.pin_duty <= 0.0:
+                        raise _PinOff("board_gone" if self._board is None else "pin_off")
+                    if self._shaking and self.pin_duty > self._shake_duty + 0.02:
+                        raise _PinOff("duty_up")
             self._last_step_wall = time.monotonic()
+        if not self._shaking and self.pin_duty > 0.0:
+            self._shake()  # outside the lock: each of its steps takes it, as any step does
+
+    def _shake(self) -> None:
+        """Shake while the pin stays on: SimStation.vibrate's physics, ended from its own step
+        by the first sync that finds the pin off (its settle skipped: physics just goes on).
+
+        The emulator's meter under-reads the duty at about one sync in four (0.01-0.4 for a
+        steady 0.90, measured), never over: a higher reading restarts the shake at it."""
+        start_us = self._board_time_us()
+        ended_by = "max_s"
+        self._shaking = True
+        try:
+            while True:
+                self._shake_duty = self.pin_duty
+                try:
+                    self.vibrate(self._shake_duty, self.MAX_SHAKE_S)
+                    break
+                except _PinOff as why:
+                    self._use_physics(self.settings)
+                    if str(why) != "duty_up":
+                        ended_by = str(why)
+                        break
+        finally:
+            self._shaking = False
+        self.shakes.append(Shake(self._shake_duty, start_us, self._board_time_us(), ended_by))
+
+    def _board_time_us(self) -> float:
+        """Board time as physics time maps to it (no round trip; exact while anchored)."""
+        return self.sim_time_s * 1e6 + self._offset_us
 
     def _board_gone(self) -> None:
         """The emulated board stopped (closed, crashed, unplugged): physics goes on without
@@ -125,6 +191,7 @@ class CoSimStation(SimStation):
         silence itself and fails what waits on the board (a DeviceError, trial stored)."""
         self._board = None
         self._anchored = False
+        self.pin_duty = 0.0  # a pulled (USB-powered) board's motor stops with it
 
     def _sync(self, board: Emulator) -> None:
         t0 = time.perf_counter()
@@ -141,6 +208,8 @@ class CoSimStation(SimStation):
                 dt_s = self._sync_steps * self.settings.dt_s
                 self._load_g += (raw_g - self._load_g) * (1.0 - math.exp(-dt_s / self._load_tau_s))
             board.set_load_g(self._load_g)
+            vib = board.vibrator()
+            self.pin_duty = vib.duty if vib.on else 0.0
         except EmulatorError:
             self._board_gone()
             return
@@ -244,7 +313,8 @@ class CoSimScale:
 
 
 class CoSimVibrator:
-    """The board's vibrator pin shakes the simulated container for as long as it is on."""
+    """The board's vibrator: the firmware runs the motor for duration_s of board time and
+    switches it off itself; the co-simulation shakes the container while the pin is on."""
 
     def __init__(self, board_vibrator: Any, cosim: CoSimulation) -> None:
         self._v = board_vibrator
@@ -254,9 +324,8 @@ class CoSimVibrator:
         self._cosim.run_blocking(self._v.vibrate, duty, duration_s)
         try:
             pin = self._cosim.board.vibrator()   # the simulated pin: the emulator itself
-        except EmulatorError as exc:              # gone (board pulled) between the two calls
+        except EmulatorError as exc:              # gone (board pulled) after its last reply
             raise DeviceError(f"vibrator: the board is gone: {exc}") from exc
-        if pin.on:
-            # The firmware runs the motor and switches it off on its own after duration_s of
-            # board time; physics shakes at the duty the pin shows for the same span.
-            self._cosim.station.vibrate(pin.duty, duration_s)
+        if pin.on:  # vibrate_done is sent after the pin is switched off
+            raise DeviceError(f"vibrator: the board reported the run done, its pin is still "
+                              f"on (duty {pin.duty:.2f})")

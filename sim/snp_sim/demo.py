@@ -42,6 +42,9 @@ class DemoOptions:
     endpoint: str = "tcp/127.0.0.1:7447"
     pile_cache: Path | None = Path("build/pile-cache")  # settled piles, reused across runs
     seed_dataset: Path | None = None  # shipped trials the mass model starts from (JSON lines)
+    # Station config overrides (load_config's), e.g. {"vibrator.duration_s": 0.5}: the
+    # cycle and the served station run with the same values.
+    config_overrides: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -158,7 +161,7 @@ class DemoStation:
         self.out.mkdir(parents=True, exist_ok=True)
         for suffix in ("", "-wal", "-shm"):  # a demo run starts from an empty store
             Path(str(self.db_path) + suffix).unlink(missing_ok=True)
-        self.cfg = cfg = load_config(None)
+        self.cfg = cfg = load_config(None, opts.config_overrides)
         if opts.material not in cfg.materials:
             raise ValueError(f"unknown material {opts.material!r}; known: {', '.join(cfg.materials)}")
         lim = cfg.limits
@@ -239,7 +242,8 @@ class DemoStation:
         opts = self.opts
         sopts = StationOptions(station_id=opts.station_id, db_path=self.db_path,
                                listen=(opts.endpoint,), overlay_dir=self.out / "overlays",
-                               reset_pile_each_pick=False)
+                               reset_pile_each_pick=False,
+                               config_overrides=dict(opts.config_overrides))
         self.runtime = rt = StationRuntime(sopts, devices=self.devices, firmware=self.firmware)
         rt.__enter__()
         self.stack.callback(rt.close)
@@ -310,12 +314,15 @@ class DemoStation:
         self.say(f"the model covers {coverage[0]:.2f}-{coverage[1]:.2f} g: targets {list(targets)} g")
         return targets
 
-    def pick(self, target_g: float, method: str | None = None) -> PortionRow:
+    def pick(self, target_g: float, method: str | None = None,
+             fresh_pile: bool = True) -> PortionRow:
         """Ask the station over Zenoh for one portion, as `snp pick` does (method: the
-        options' unless given)."""
+        options' unless given), on a fresh pile unless `fresh_pile` is False (the pile as the
+        last pick left it)."""
         from snp_host.service import client
 
-        self.next_pile()
+        if fresh_pile:
+            self.next_pile()
         t0 = time.monotonic()
         reply = client.pick(self.session, self.opts.station_id, target_g,
                             method=method or self.opts.method, material=self.opts.material,

@@ -2,8 +2,14 @@
 
 import socket
 from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
 
-from snp_sim.demo import DemoOptions, DemoStation, seed_path
+import pytest
+
+pytest.register_assert_rewrite("tests.e2e.faults_helpers")
+
+from snp_sim.demo import DemoOptions, DemoStation, seed_path  # noqa: E402
 
 
 def free_port() -> int:
@@ -12,15 +18,18 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def served_station(out, station_id: str, seed: int,
-                   calibration_apertures_mm: tuple[float, ...]) -> Iterator[DemoStation]:
+def served_station(out: Path, station_id: str, seed: int,
+                   calibration_apertures_mm: tuple[float, ...], material: str = "herbs-plastic",
+                   config_overrides: dict[str, Any] | None = None) -> Iterator[DemoStation]:
     """For a module fixture: `yield from served_station(...)`; the calibration picks (if any)
-    run first, their model in `ds.calibration`; the emulator must not outlive the station."""
-    opts = DemoOptions(material="herbs-plastic", targets_g=(), method="snp",
+    run first, their model in `ds.calibration`, after the material's shipped seed trials;
+    the emulator must not outlive the station."""
+    opts = DemoOptions(material=material, targets_g=(), method="snp",
                        calibration_apertures_mm=calibration_apertures_mm, seed=seed,
                        out_dir=out, station_id=station_id,
                        endpoint=f"tcp/127.0.0.1:{free_port()}",
-                       seed_dataset=seed_path("herbs-plastic"))
+                       seed_dataset=seed_path(material),
+                       config_overrides=dict(config_overrides or {}))
     with DemoStation(opts, say=lambda _m: None) as ds:
         ds.calibration = ds.calibration_run()
         ds.serve()

@@ -9,93 +9,28 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Callable
 
 import pytest
-import zenoh
-from snp_host.service import client, codec, keys
-from snp_host.service.session import make_config
-from snp_host.store import TrialStore
-from snp_sim.demo import DemoStation, published_matches_store
 
 from ..device.conftest import pulse_for, table
 from .conftest import served_station
+from .faults_helpers import (
+    PhaseWatch,
+    assert_failed_clearly,
+    assert_safe,
+    assert_stored_and_published,
+    operator_clear,
+    stored,
+    stored_ids,
+    target_g,
+    wait_link_event,
+)
 
 
 @pytest.fixture(scope="module")
 def station(tmp_path_factory):
     """No calibration picks: the mass model is fitted from the shipped seed trials alone."""
     yield from served_station(tmp_path_factory.mktemp("faults"), "faults", 11, ())
-
-
-class PhaseWatch:
-    """An operator's session on the station's tel/phase and tel/fault. `when(phase, action)`
-    runs `action` when that phase next starts, on its own thread (a Zenoh callback must not
-    block) and returns an Event set once the action has run."""
-
-    def __init__(self, endpoint: str, station_id: str) -> None:
-        self.session = zenoh.open(make_config(mode="peer", connect=(endpoint,)))
-        self._lock = threading.Lock()
-        self._armed: dict[str, threading.Event] = {}
-        self._seen: list[tuple[str, str, str]] = []  # (trial_id, phase, state) in order
-        self._faults: list[dict] = []
-        self._subs = [
-            self.session.declare_subscriber(keys.tel(station_id, "phase"), self._on_phase),
-            self.session.declare_subscriber(keys.tel(station_id, "fault"), self._on_fault),
-        ]
-
-    def _on_phase(self, sample: zenoh.Sample) -> None:
-        d = codec.decode_event(sample.payload.to_bytes()).data
-        phase, state = str(d["phase"]), str(d["state"])
-        with self._lock:
-            self._seen.append((str(d["trial_id"]), phase, state))
-            started = self._armed.pop(phase, None) if state == "start" else None
-        if started is not None:
-            started.set()
-
-    def _on_fault(self, sample: zenoh.Sample) -> None:
-        d = codec.decode_event(sample.payload.to_bytes()).data
-        with self._lock:
-            self._faults.append(d)
-
-    def when(self, phase: str, action: Callable[[], None]) -> threading.Event:
-        started, done = threading.Event(), threading.Event()
-        with self._lock:
-            self._armed[phase] = started
-
-        def run() -> None:
-            if started.wait(120.0):
-                action()
-                done.set()
-
-        threading.Thread(target=run, daemon=True, name=f"inject-at-{phase}").start()
-        return done
-
-    def phases(self, trial_id: str, timeout_s: float = 2.0,
-               until: tuple[str, str] | None = None) -> list[tuple[str, str]]:
-        """(phase, state) of one trial, in order (waiting up to `timeout_s` for `until`)."""
-        deadline = time.monotonic() + timeout_s
-        while True:
-            with self._lock:
-                got = [(p, st) for tid, p, st in self._seen if tid == trial_id]
-            if until is None or until in got or time.monotonic() > deadline:
-                return got
-            time.sleep(0.05)
-
-    def fault_for(self, trial_id: str, timeout_s: float = 5.0) -> dict | None:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            with self._lock:
-                hit = [f for f in self._faults if f.get("trial_id") == trial_id]
-            if hit:
-                return hit[0]
-            time.sleep(0.05)
-        return None
-
-    def close(self) -> None:
-        for sub in self._subs:
-            sub.undeclare()
-        self.session.close()
 
 
 @pytest.fixture(scope="module")
@@ -106,74 +41,9 @@ def watch(station):
     w.close()
 
 
-def _stored_ids(station: DemoStation) -> set[str]:
-    with TrialStore(station.db_path) as store:
-        return {r.trial_id for r in store.trials()}
-
-
-def _stored(station: DemoStation, trial_id: str):
-    with TrialStore(station.db_path) as store:
-        return store.get_trial(trial_id)
-
-
-def _assert_failed_clearly(station: DemoStation, watch: PhaseWatch, row, status: str) -> None:
-    """A failed pick: the operator's reply says so and names the stored trial; the trial is
-    stored and published with its status and error text; tel/fault announced it."""
-    assert row.status == status, row
-    assert row.message.startswith(f"{status}: ") and row.trial_id in row.message, row.message
-    _assert_stored_and_published(station, row.trial_id, status)
-    rec = _stored(station, row.trial_id)
-    assert rec.error and "Traceback" not in rec.error and rec.error in row.message
-    fault = watch.fault_for(row.trial_id)
-    assert fault is not None and fault["status"] == status and fault["message"] == rec.error
-
-
-def _operator_clear(station: DemoStation):
-    return client.call(station.session, station.opts.station_id, "stop", {"clear": True})
-
-
-def _assert_stored_and_published(station: DemoStation, trial_id: str, status: str) -> None:
-    rec = _stored(station, trial_id)
-    assert rec is not None, f"trial {trial_id} was not stored"
-    assert str(rec.status) == status, (rec.status, rec.error)
-    pub = station.published_trial(trial_id)
-    assert pub is not None, f"trial {trial_id} was not published"
-    assert published_matches_store(station.db_path, pub, trial_id)
-    assert pub.get("error") == rec.error
-
-
-def _wait_link_event(station: DemoStation, kind: str, since: int, timeout_s: float = 10.0):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        for ev in list(station.board.link.events)[since:]:
-            if ev.kind == kind:
-                return ev
-        time.sleep(0.02)
-    raise AssertionError(f"no {kind} link event: {[e.kind for e in station.board.link.events][since:]}")
-
-
-def _assert_safe(station: DemoStation, faulted: bool = False) -> None:
-    """Vibrator off, plates not moving (the pulse holds over board time), arm at safe height;
-    `faulted`: the board is in its latched safe state (FAULTED), else idle or stopped."""
-    emu = station.emulator
-    assert not emu.vibrator().on
-    st = station.board.gripper.state()
-    want = ("FAULTED",) if faulted else ("IDLE", "STOPPED")
-    assert getattr(st.state, "name", str(st.state)) in want, st
-    p0, t0 = emu.servo().pulse_us, emu.board_time_us()
-    while emu.board_time_us() - t0 < 300_000:  # the board runs freely while physics idles
-        time.sleep(0.05)
-    assert emu.servo().pulse_us == p0, "the plates kept moving after the trial ended"
-    assert station.devices.arm.pose().z_mm >= station.cfg.geometry.safe_z_mm - 1.0
-
-
-def _target(station: DemoStation) -> float:
-    return station.auto_targets()[1]
-
-
 def test_mcu_reset_mid_spread_is_stored_published_safe_and_the_next_pick_succeeds(station, watch):
     emu, link = station.emulator, station.board.link
-    before = _stored_ids(station)
+    before = stored_ids(station)
     n_events = len(link.events)
 
     def reset_once_spreading() -> None:
@@ -183,23 +53,23 @@ def test_mcu_reset_mid_spread_is_stored_published_safe_and_the_next_pick_succeed
 
     injected = watch.when("spread", reset_once_spreading)
     t0 = time.monotonic()
-    row = station.pick(_target(station))
+    row = station.pick(target_g(station))
     print(f"reset mid-spread: {row.status} after {time.monotonic() - t0:.1f} s")
     assert injected.is_set(), "the reset was never injected (no spread phase seen)"
-    _assert_failed_clearly(station, watch, row, "device_fault")
-    rec = _stored(station, row.trial_id)
+    assert_failed_clearly(station, watch, row, "device_fault")
+    rec = stored(station, row.trial_id)
     assert rec.error.startswith("gripper: board reset (EXTERNAL)"), rec.error
     assert ("spread", "failed") in watch.phases(row.trial_id, until=("spread", "failed"))
-    ev = _wait_link_event(station, "reset", n_events)
+    ev = wait_link_event(station, "reset", n_events)
     assert ev.detail["reset_flags"] == ["EXTERNAL"]
-    _wait_link_event(station, "reconnected", n_events)
-    _assert_safe(station)
+    wait_link_event(station, "reconnected", n_events)
+    assert_safe(station)
 
-    row2 = station.pick(_target(station))
+    row2 = station.pick(target_g(station))
     assert row2.status == "ok", row2
     assert row2.picked_g is not None
-    _assert_stored_and_published(station, row2.trial_id, "ok")
-    after = _stored_ids(station)
+    assert_stored_and_published(station, row2.trial_id, "ok")
+    after = stored_ids(station)
     assert before <= after and after - before == {row.trial_id, row2.trial_id}
 
 
@@ -207,16 +77,16 @@ def test_mcu_reset_while_weighing_the_held_portion_ends_the_trial(station, watch
     """No board operation is in flight over the reset (the host only reads the stream): the
     trial must still not carry on as if nothing happened."""
     emu = station.emulator
-    before = _stored_ids(station)
+    before = stored_ids(station)
     injected = watch.when("weigh_held", lambda: emu.inject("reset"))
-    row = station.pick(_target(station), method="closed_loop")
+    row = station.pick(target_g(station), method="closed_loop")
     assert injected.is_set()
-    _assert_failed_clearly(station, watch, row, "device_fault")
-    rec = _stored(station, row.trial_id)
+    assert_failed_clearly(station, watch, row, "device_fault")
+    rec = stored(station, row.trial_id)
     assert "board reset (EXTERNAL)" in rec.error, rec.error
     assert [a.kind for a in rec.actions] == [], "the trial went on after the reset"
-    _assert_safe(station)
-    assert _stored_ids(station) - before == {row.trial_id} and before <= _stored_ids(station)
+    assert_safe(station)
+    assert stored_ids(station) - before == {row.trial_id} and before <= stored_ids(station)
 
 
 def test_brownout_mid_move_latches_and_the_operator_clear_releases_it(station, watch):
@@ -224,17 +94,17 @@ def test_brownout_mid_move_latches_and_the_operator_clear_releases_it(station, w
     the board stays in its safe state, and one operator clear (the cause is gone) frees it."""
     emu, board = station.emulator, station.board
     injected = watch.when("approach", lambda: emu.inject("brownout"))
-    row = station.pick(_target(station))
+    row = station.pick(target_g(station))
     assert injected.is_set()
-    _assert_failed_clearly(station, watch, row, "device_fault")
-    rec = _stored(station, row.trial_id)
+    assert_failed_clearly(station, watch, row, "device_fault")
+    rec = stored(station, row.trial_id)
     assert "BROWN_OUT" in rec.error, rec.error
     deadline = time.monotonic() + 10.0
     while "BROWNOUT_RESET" not in board.latched_faults():  # latched at boot, after the handshake
         assert time.monotonic() < deadline, board.faults()
         time.sleep(0.1)
-    _assert_safe(station, faulted=True)
-    cleared = _operator_clear(station)
+    assert_safe(station, faulted=True)
+    cleared = operator_clear(station)
     assert cleared.ok, cleared
     assert board.latched_faults() == []
 
@@ -250,20 +120,20 @@ def test_hx711_unplugged_mid_spread_halts_the_pick_where_it_is(station, watch):
         emu.inject("hx711_unplug")
 
     injected = watch.when("spread", unplug_once_spreading)
-    row = station.pick(_target(station))
+    row = station.pick(target_g(station))
     assert injected.is_set()
     try:
-        _assert_failed_clearly(station, watch, row, "device_fault")
-        rec = _stored(station, row.trial_id)
+        assert_failed_clearly(station, watch, row, "device_fault")
+        rec = stored(station, row.trial_id)
         assert "HX711_UNPLUGGED" in rec.error, rec.error
         phases = {p for p, _ in watch.phases(row.trial_id, until=("spread", "failed"))}
         assert "transfer" not in phases and "drop" not in phases, phases
         assert "HX711_UNPLUGGED" in board.latched_faults()
-        _assert_safe(station, faulted=True)
+        assert_safe(station, faulted=True)
     finally:  # the operator's fix, whatever the outcome, for the tests after this one
         emu.inject("hx711_plug")
         deadline = time.monotonic() + 10.0
-        while not _operator_clear(station).ok and time.monotonic() < deadline:
+        while not operator_clear(station).ok and time.monotonic() < deadline:
             time.sleep(0.2)
     assert board.latched_faults() == []
 
@@ -274,40 +144,40 @@ def test_hx711_unplugged_while_weighing_is_a_scale_fault_then_clear_and_pick(sta
     station, "stop", {"clear": True})`), which clears the board's latched faults; it is
     refused, naming them, while the cause persists (until the HX711 samples again)."""
     emu, board = station.emulator, station.board
-    before = _stored_ids(station)
+    before = stored_ids(station)
     injected = watch.when("weigh_before", lambda: emu.inject("hx711_unplug"))
     t0 = time.monotonic()
-    row = station.pick(_target(station), method="closed_loop")
+    row = station.pick(target_g(station), method="closed_loop")
     print(f"HX711 unplugged while weighing: {row.status} after {time.monotonic() - t0:.1f} s")
     assert injected.is_set()
-    _assert_failed_clearly(station, watch, row, "device_fault")
-    rec = _stored(station, row.trial_id)
+    assert_failed_clearly(station, watch, row, "device_fault")
+    rec = stored(station, row.trial_id)
     assert rec.error.startswith("scale:") and "HX711_UNPLUGGED" in rec.error, rec.error
     assert ("weigh_before", "failed") in watch.phases(row.trial_id, until=("weigh_before", "failed"))
     assert "HX711_UNPLUGGED" in board.latched_faults()
-    _assert_safe(station, faulted=True)
+    assert_safe(station, faulted=True)
 
     # Still unplugged: the operator's clear is refused, naming the fault.
-    refused = _operator_clear(station)
+    refused = operator_clear(station)
     assert not refused.ok and refused.code == "failed" and "HX711_UNPLUGGED" in refused.message, refused
     # A pick on the latched board is refused before anything moves, saying what to do.
     pulse, pose = emu.servo().pulse_us, station.devices.arm.pose()
-    blocked = station.pick(_target(station), method="closed_loop")
-    _assert_failed_clearly(station, watch, blocked, "device_fault")
+    blocked = station.pick(target_g(station), method="closed_loop")
+    assert_failed_clearly(station, watch, blocked, "device_fault")
     assert "safe state" in blocked.message and "clear" in blocked.message
     assert emu.servo().pulse_us == pulse and station.devices.arm.pose() == pose
 
     # The operator plugs the HX711 back in and clears (refused until it samples again).
     emu.inject("hx711_plug")
     deadline = time.monotonic() + 10.0
-    while not (cleared := _operator_clear(station)).ok:
+    while not (cleared := operator_clear(station)).ok:
         assert time.monotonic() < deadline, cleared
         time.sleep(0.2)
     assert board.latched_faults() == []
-    row2 = station.pick(_target(station), method="closed_loop")
+    row2 = station.pick(target_g(station), method="closed_loop")
     assert row2.status == "ok", row2
-    _assert_stored_and_published(station, row2.trial_id, "ok")
-    after = _stored_ids(station)
+    assert_stored_and_published(station, row2.trial_id, "ok")
+    after = stored_ids(station)
     assert before <= after and after - before == {row.trial_id, blocked.trial_id, row2.trial_id}
 
 
@@ -337,7 +207,7 @@ def test_uart_corruption_and_loss_during_the_spread_never_move_outside_the_comma
     started = watch.when("descend", burst)
     ended = watch.when("lift", burst_over)
     try:
-        row = station.pick(_target(station))
+        row = station.pick(target_g(station))
     finally:
         burst_over()
     assert started.is_set()
@@ -349,11 +219,11 @@ def test_uart_corruption_and_loss_during_the_spread_never_move_outside_the_comma
     assert row.status in ("ok", "device_fault"), row
     if row.status == "ok":
         assert ended.is_set()
-        _assert_stored_and_published(station, row.trial_id, "ok")
+        assert_stored_and_published(station, row.trial_id, "ok")
     else:
-        _assert_failed_clearly(station, watch, row, "device_fault")
-        _assert_safe(station)
-    rec = _stored(station, row.trial_id)
+        assert_failed_clearly(station, watch, row, "device_fault")
+        assert_safe(station)
+    rec = stored(station, row.trial_id)
     mat = cfg.material(station.opts.material)
     max_mm = min(rec.aperture_mm + (cfg.gripper.max_aperture_mm - rec.aperture_mm) * mat.spread_scale,
                  cfg.gripper.max_aperture_mm)
@@ -368,7 +238,7 @@ def test_board_gone_mid_spread_is_a_stored_device_fault_not_a_lost_trial(station
     """The board vanishes (USB pulled: the emulator closed, its pty gone) while the plates
     spread. Last in this module: the station has no board afterwards."""
     emu = station.emulator
-    before = _stored_ids(station)
+    before = stored_ids(station)
 
     def pull_once_spreading() -> None:
         p0 = emu.servo().pulse_us
@@ -377,11 +247,11 @@ def test_board_gone_mid_spread_is_a_stored_device_fault_not_a_lost_trial(station
 
     injected = watch.when("spread", pull_once_spreading)
     t0 = time.monotonic()
-    row = station.pick(_target(station))
+    row = station.pick(target_g(station))
     print(f"board gone mid-spread: {row.status} after {time.monotonic() - t0:.1f} s: {row.message}")
     assert injected.wait(10.0)  # closing the emulator may outlast the failed pick
-    _assert_failed_clearly(station, watch, row, "device_fault")
-    rec = _stored(station, row.trial_id)
+    assert_failed_clearly(station, watch, row, "device_fault")
+    rec = stored(station, row.trial_id)
     assert rec.error.startswith("gripper:"), rec.error
     assert station.devices.arm.pose().z_mm >= station.cfg.geometry.safe_z_mm - 1.0
-    assert _stored_ids(station) - before == {row.trial_id} and before <= _stored_ids(station)
+    assert stored_ids(station) - before == {row.trial_id} and before <= stored_ids(station)

@@ -29,6 +29,7 @@ class StationOptions:
     station_id: str
     db_path: str | Path = "trials.db"
     config_path: str | Path | None = None        # station TOML; None = shipped default
+    config_overrides: dict[str, Any] = field(default_factory=dict)  # load_config's, dotted keys
     sim_material: str | None = None              # --sim: the simulated station's material
     serial_port: str | None = None               # --serial: a real board
     seed: int = 0
@@ -206,7 +207,7 @@ class StationRuntime:
         from snp_host.store import TrialStore
 
         o = self.opts
-        cfg = load_config(o.config_path)
+        cfg = load_config(o.config_path, o.config_overrides)
         if self._given_devices is None and (o.sim_material is None) == (o.serial_port is None):
             raise ValueError("give exactly one of --sim or --serial PORT")
         if o.sim_material is not None and o.sim_material not in cfg.materials:

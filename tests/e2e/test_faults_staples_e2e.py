@@ -1,0 +1,262 @@
+"""Faults on the staple station's vibrator path, end to end: the container stands on the
+board's scale (the emulated HX711) and the vibrator, driven by the firmware's PWM pin, shakes
+the pile before each pick (the agitate phase). The physics shakes while, and only while, the
+co-simulation reads the pin on (CoSimStation.shakes records each span), so what the world did
+is checked, not what the host believes: the pin and the shaking stop with the fault, the trial
+is stored and published with a clear status, nothing is lost, and the next pick succeeds.
+
+The cheapest settings that still run the path: a 0.5 s vibrator run (the experiments' value),
+the experiments' short scale window. Duty 0.9, not the shipped 1.0: at 100 % the firmware sets
+OCR0B = 255, which a real ATmega drives constantly high but the emulator's Timer0 leaves low,
+so the world would never shake (test_full_duty_... pins that defect)."""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+
+import pytest
+import snp_protocol as sp
+from snp_host.device import Board
+from snp_sim.cosim import CoSimStation
+from snp_sim.demo import DemoStation
+from snp_sim.emulator import Emulator
+
+from .conftest import served_station
+from .faults_helpers import (
+    PhaseWatch,
+    assert_failed_clearly,
+    assert_safe,
+    assert_stored_and_published,
+    operator_clear,
+    stored,
+    stored_ids,
+    target_g,
+    wait_link_event,
+)
+
+RUN_S = 0.5       # vibrator.duration_s
+SYNC_US = 20_000  # the co-simulation reads the pin once per servo frame of physics
+# What the simulated staple pile itself ends some picks with, whatever the board does: 9 of
+# 192 H2 trials on the direct simulator (docs/results.md: no_pick 4, scale_not_settled 5).
+PILE_OUTCOMES = ("no_pick", "scale_not_settled")
+OVERRIDES = {"vibrator.duty": 0.9, "vibrator.duration_s": RUN_S, "scale.window_s": 0.25,
+             "scale.settle_std_g": 0.2}
+
+
+@pytest.fixture(scope="module")
+def station(tmp_path_factory):
+    """Staples in the container on the board's scale; the mass model from the shipped seed
+    trials (sim/snp_sim/data/seed-staples.jsonl), no calibration picks."""
+    yield from served_station(tmp_path_factory.mktemp("faults-staples"), "staples-faults", 21,
+                              (), material="staples", config_overrides=OVERRIDES)
+
+
+@pytest.fixture(scope="module")
+def watch(station):
+    w = PhaseWatch(station.opts.endpoint, station.opts.station_id)
+    time.sleep(0.3)  # let the session meet the station's before the first pick
+    yield w
+    w.close()
+
+
+def _world(station: DemoStation) -> CoSimStation:
+    return station.station
+
+
+def _when_shaking(watch: PhaseWatch, station: DemoStation, after_us: float,
+                  fault: Callable[[], None]) -> tuple[threading.Event, dict]:
+    """At the agitate phase: once the world shakes (the pin is on) and `after_us` more of
+    board time ran, note the board time and the pin, run `fault`, then read the pin again."""
+    world, emu, seen = _world(station), station.emulator, {}
+
+    def inject() -> None:
+        deadline = time.monotonic() + 30.0
+        while world.pin_duty <= 0.0 and time.monotonic() < deadline:
+            time.sleep(0.002)
+        t_on = emu.board_time_us()
+        while emu.board_time_us() - t_on < after_us and time.monotonic() < deadline:
+            time.sleep(0.002)
+        seen["pin_before"] = emu.vibrator()
+        seen["t_us"] = emu.board_time_us()
+        fault()
+        if emu.running:
+            seen["pin_after"] = emu.vibrator()
+
+    return watch.when("agitate", inject), seen
+
+
+def _assert_pin_stays_off(emu: Emulator, for_us: float = 300_000) -> None:
+    t0 = emu.board_time_us()  # the board runs in real time while physics idles
+    while emu.board_time_us() - t0 < for_us:
+        assert not emu.vibrator().on, "the vibrator pin came back on"
+        time.sleep(0.02)
+
+
+def _assert_ended_in_agitate(watch: PhaseWatch, trial_id: str) -> None:
+    phases = watch.phases(trial_id, until=("agitate", "failed"))
+    assert ("agitate", "failed") in phases, phases
+    assert {p for p, _ in phases} == {"agitate"}, f"the trial went on after the vibrator: {phases}"
+
+
+def _assert_next_pick_shakes_and_succeeds(station: DemoStation) -> set[str]:
+    """The station picks again: each pick shakes for the whole run and no longer, none is a
+    device fault, and one ends ok. A fresh pile is tried (at most twice more) only after an
+    outcome of the simulated pile itself (PILE_OUTCOMES); the stored trials' ids."""
+    world, ids = _world(station), set()
+    for _ in range(3):
+        n_shakes = len(world.shakes)
+        row = station.pick(target_g(station))
+        ids.add(row.trial_id)
+        assert row.status == "ok" or row.status in PILE_OUTCOMES, row
+        assert_stored_and_published(station, row.trial_id, row.status)
+        shakes = world.shakes[n_shakes:]
+        assert len(shakes) == 1 and shakes[0].ended_by == "pin_off", shakes
+        run_us = shakes[0].end_board_us - shakes[0].start_board_us
+        assert abs(run_us - RUN_S * 1e6) <= 2 * SYNC_US, run_us  # the whole run, and no longer
+        if row.status == "ok":
+            assert row.picked_g is not None
+            return ids
+        print(f"  the pile's own outcome, a fresh pile: {row.message}")
+    raise AssertionError(f"no ok pick on three fresh piles: {row}")
+
+
+def test_mcu_reset_while_the_vibrator_runs_stops_the_shaking_at_once(station, watch):
+    emu, world, link = station.emulator, _world(station), station.board.link
+    before, n_shakes, n_events = stored_ids(station), len(world.shakes), len(link.events)
+    t0 = time.monotonic()
+    injected, seen = _when_shaking(watch, station, 100_000, lambda: emu.inject("reset"))
+    row = station.pick(target_g(station), fresh_pile=False)
+    print(f"reset while vibrating: {row.status} after {time.monotonic() - t0:.1f} s")
+    assert injected.is_set(), "the reset was never injected (the world never shook)"
+    assert seen["pin_before"].on and not seen["pin_after"].on, seen  # off at once, on the pin
+    assert_failed_clearly(station, watch, row, "device_fault")
+    rec = stored(station, row.trial_id)
+    assert rec.error.startswith("vibrator: board reset (EXTERNAL)"), rec.error
+    _assert_ended_in_agitate(watch, row.trial_id)
+    shakes = world.shakes[n_shakes:]
+    assert len(shakes) == 1 and shakes[0].ended_by == "pin_off", shakes
+    assert shakes[0].end_board_us - seen["t_us"] <= 2 * SYNC_US, (shakes[0], seen["t_us"])
+    wait_link_event(station, "reconnected", n_events)
+    assert_safe(station)
+    _assert_pin_stays_off(emu)
+    assert len(world.shakes) == n_shakes + 1 and world.pin_duty == 0.0
+
+    again = _assert_next_pick_shakes_and_succeeds(station)
+    assert stored_ids(station) - before == {row.trial_id, *again} and before <= stored_ids(station)
+    print(f"reset while vibrating, then a good pick: {time.monotonic() - t0:.1f} s")
+
+
+def test_vibrate_done_lost_in_a_uart_dropout_fails_clearly_not_forever(station, watch):
+    """Every byte to the host is dropped while the motor runs (after the command's ack), so
+    the board's vibrate_done never arrives: the host gives up after the run's board-time
+    budget with a clear device fault; the firmware still switched the motor off itself."""
+    emu, world = station.emulator, _world(station)
+    before, n_shakes = stored_ids(station), len(world.shakes)
+
+    def dropout() -> None:
+        emu.inject("uart_drop", rate=1.0, dir="to_host")
+        deadline = time.monotonic() + 10.0
+        while world.pin_duty > 0.0 and time.monotonic() < deadline:  # the run ends unseen
+            time.sleep(0.005)
+        time.sleep(0.1)
+        emu.inject("uart_drop", rate=0.0, dir="both")
+
+    t0 = time.monotonic()
+    injected, seen = _when_shaking(watch, station, 50_000, dropout)
+    try:
+        row = station.pick(target_g(station), fresh_pile=False)
+    finally:
+        emu.inject("uart_drop", rate=0.0, dir="both")
+    wall_s = time.monotonic() - t0
+    print(f"vibrate_done lost: {row.status} after {wall_s:.1f} s: {row.message}")
+    assert injected.is_set() and seen["pin_before"].on
+    assert wall_s < 20.0, "the host waited far beyond the run's budget"
+    assert_failed_clearly(station, watch, row, "device_fault")
+    rec = stored(station, row.trial_id)
+    assert rec.error.startswith("vibrator: vibrate: not done after"), rec.error
+    _assert_ended_in_agitate(watch, row.trial_id)
+    shakes = world.shakes[n_shakes:]
+    assert len(shakes) == 1 and shakes[0].ended_by == "pin_off", shakes
+    assert abs(shakes[0].end_board_us - shakes[0].start_board_us - RUN_S * 1e6) <= 2 * SYNC_US
+    assert_safe(station)
+    _assert_pin_stays_off(emu)
+    assert stored_ids(station) - before == {row.trial_id}
+
+
+def test_hx711_unplugged_while_vibrating_latches_stops_the_motor_then_clear_and_pick(station,
+                                                                                   watch):
+    """The board latches HX711_UNPLUGGED (no data-ready for its 150 ms timeout) while the
+    motor runs: its safe state switches the motor off before the run's end, the trial names
+    the fault; the operator plugs it back in, clears (stop clear=true), and picks again."""
+    emu, board, world = station.emulator, station.board, _world(station)
+    before, n_shakes = stored_ids(station), len(world.shakes)
+    t0 = time.monotonic()
+    injected, seen = _when_shaking(watch, station, 0.0, lambda: emu.inject("hx711_unplug"))
+    row = station.pick(target_g(station), fresh_pile=False)
+    print(f"HX711 unplugged while vibrating: {row.status} after {time.monotonic() - t0:.1f} s")
+    try:
+        assert injected.is_set() and seen["pin_before"].on
+        assert_failed_clearly(station, watch, row, "device_fault")
+        rec = stored(station, row.trial_id)
+        assert "HX711_UNPLUGGED" in rec.error, rec.error
+        _assert_ended_in_agitate(watch, row.trial_id)
+        shakes = world.shakes[n_shakes:]
+        assert len(shakes) == 1 and shakes[0].ended_by == "pin_off", shakes
+        # off by the safe state (the unplug timeout and a sample period after the unplug),
+        # well before the run would have ended
+        assert shakes[0].end_board_us - seen["t_us"] <= 150_000 + 25_000 + 2 * SYNC_US, shakes
+        assert shakes[0].end_board_us - shakes[0].start_board_us < RUN_S * 1e6 - 2 * SYNC_US
+        assert "HX711_UNPLUGGED" in board.latched_faults()
+        assert_safe(station, faulted=True)
+        _assert_pin_stays_off(emu)
+    finally:  # the operator's fix, whatever the outcome, for the tests after this one
+        emu.inject("hx711_plug")
+        deadline = time.monotonic() + 10.0
+        while not (cleared := operator_clear(station)).ok:
+            assert time.monotonic() < deadline, cleared
+            time.sleep(0.2)
+    assert board.latched_faults() == []
+    again = _assert_next_pick_shakes_and_succeeds(station)
+    assert stored_ids(station) - before == {row.trial_id, *again} and before <= stored_ids(station)
+    print(f"HX711 unplugged while vibrating, clear, a good pick: {time.monotonic() - t0:.1f} s")
+
+
+def test_board_gone_while_vibrating_stops_the_shaking_and_is_stored(station, watch):
+    """The board vanishes (USB pulled: the emulator closed) while the motor runs: a
+    USB-powered board's motor stops with it, so the physics stops shaking the container; the
+    host's link notices the silence. Last in this module: the station has no board after."""
+    emu, world = station.emulator, _world(station)
+    before, n_shakes = stored_ids(station), len(world.shakes)
+    t0 = time.monotonic()
+    injected, seen = _when_shaking(watch, station, 100_000, emu.close)
+    row = station.pick(target_g(station), fresh_pile=False)
+    print(f"board gone while vibrating: {row.status} after {time.monotonic() - t0:.1f} s: "
+          f"{row.message}")
+    assert injected.wait(10.0) and seen["pin_before"].on
+    assert_failed_clearly(station, watch, row, "device_fault")
+    rec = stored(station, row.trial_id)
+    assert rec.error.startswith("vibrator:"), rec.error
+    _assert_ended_in_agitate(watch, row.trial_id)
+    shakes = world.shakes[n_shakes:]
+    assert len(shakes) == 1 and shakes[0].ended_by == "board_gone", shakes
+    assert shakes[0].end_board_us - shakes[0].start_board_us < RUN_S * 1e6
+    assert world.pin_duty == 0.0
+    assert station.devices.arm.pose().z_mm >= station.cfg.geometry.safe_z_mm - 1.0
+    assert stored_ids(station) - before == {row.trial_id} and before <= stored_ids(station)
+
+
+@pytest.mark.xfail(strict=True, reason="firmware/emulator: duty 100 % sets OCR0B = 255, which "
+                   "a real ATmega328P drives constantly high (datasheet, fast PWM) but the "
+                   "emulated Timer0 leaves low: the world never sees the shipped vibrator run")
+def test_full_duty_vibrator_run_drives_the_pin():
+    with Emulator().start(realtime=True) as emu:
+        board = Board.open(str(emu.pty_path))
+        try:
+            board.link.command(sp.Vibrate(duty_pct=100, duration_s=0.5))
+            time.sleep(0.1)
+            reads = [emu.vibrator() for _ in range(10)]
+        finally:
+            board.close()
+    assert all(r.on and r.duty > 0.99 for r in reads), reads
