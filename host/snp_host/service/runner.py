@@ -252,37 +252,25 @@ class StationRuntime:
         log.info("station %s ready (%s)", o.station_id, firmware)
 
     def _devices(self, cfg: Any) -> tuple[Any, dict[str, Any]]:
-        from snp_host.orchestrator import Devices
+        """The simulated station's devices as snp_sim.devices builds them (the station its
+        config describes), with the arm this runtime was asked for."""
+        import dataclasses
 
         o = self.opts
         if o.serial_port is not None:
             return self._serial_devices(cfg)
-        from snp_sim.arm import SimArm
-        from snp_sim.camera import sim_camera
-        from snp_sim.gripper import SimGripper
-        from snp_sim.scale import SimScale
-        from snp_sim.station import Layout, SimStation
-        from snp_sim.vibrator import SimVibrator
+        if o.arm not in ("sim", "zenoh"):
+            raise ValueError(f"arm backend must be sim or zenoh, not {o.arm!r}")
+        from snp_sim.devices import sim_devices
 
         log.info("building the simulated station (%s, seed %d)", o.sim_material, o.seed)
-        st = SimStation(o.sim_material, seed=o.seed, layout=Layout.from_config(cfg))
+        st, devices = sim_devices(o.sim_material, None, o.seed, cfg)
         self.sim = st
         self._stack.callback(st.close)
-        arm: Any
         if o.arm == "zenoh":
             from snp_host.service.arm import ZenohArm
 
-            arm = ZenohArm(self.session, o.station_id)
-        elif o.arm == "sim":
-            arm = SimArm(st)
-        else:
-            raise ValueError(f"arm backend must be sim or zenoh, not {o.arm!r}")
-        container = cfg.materials[o.sim_material].pile == "container"
-        devices = Devices(camera=sim_camera(st, cfg.camera, seed=o.seed), arm=arm, gripper=SimGripper(st),
-                          scale=SimScale(st, "tray", seed=o.seed),
-                          pile_scale=SimScale(st, "container", seed=o.seed),
-                          vibrator=SimVibrator(st) if container else None,
-                          firmware_version="sim")
+            devices = dataclasses.replace(devices, arm=ZenohArm(self.session, o.station_id))
         return devices, {"backend": "sim", "material": o.sim_material, "seed": o.seed,
                          "firmware_version": "sim"}
 
