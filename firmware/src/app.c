@@ -35,12 +35,6 @@ void app_apply_config(struct app *a, uint8_t key)
         a->vib.pin = (int8_t)c->v[SNP_CONFIG_KEY_VIBRATOR_PIN];
         hal_vib_set(a->vib.pin, 0);
         break;
-    case SNP_CONFIG_KEY_STALE_SAMPLE_TIMEOUT_S:
-        hx711_set_unplug_timeout(&a->hx, config_u16(&a->cfg, SNP_CONFIG_KEY_STALE_SAMPLE_TIMEOUT_S));
-        break;
-    case SNP_CONFIG_KEY_HX711_RATE_PIN:
-        hal_hx711_rate((int8_t)c->v[SNP_CONFIG_KEY_HX711_RATE_PIN], a->hx.p4_ms < 200u); /* 80 SPS */
-        break;
     default:
         break; /* others are read where used; BAUD_RATE at the next boot */
     }
@@ -65,7 +59,7 @@ void app_init(struct app *a)
     link_init(&a->link);
     /* the zeroed scale is an initialised one: batch_n is set by scale_start before any batch */
     hx711_init(OPAQUE(&a->hx), APP_BOOT_RATE(&a->cfg), SNP_HX711_GAIN_A128, 0 /* now_ms */);
-    app_apply_all_config(a); /* servo limits, vibrator pin, the HX711's unplug timeout, RATE pin */
+    app_apply_all_config(a); /* servo limits, vibrator pin */
     a->ms_base_us = (uint16_t)a->now_us;
 
     /* Boot report: reset cause and config state become fault events (after the announce). */
@@ -122,18 +116,10 @@ static void scale_task(struct app *a)
         struct scale *sc = OPAQUE(&a->scale);
         if (scale_sample(sc, a->hx.value, a->now_us, (ev & HX711_EV_SATURATED) != 0u)) { /* sampled at this loop */
             if (sc->op_status == SNP_ERR_OK) {
-                /* the offset either op leaves (tare: RAM only, EEPROM wear) */
-                a->cfg.v[SNP_CONFIG_KEY_LOADCELL_OFFSET_COUNTS] = sc->op_offset;
+                /* the new offset, in RAM only (EEPROM wear): config_save persists it */
+                a->cfg.v[SNP_CONFIG_KEY_LOADCELL_OFFSET_COUNTS] = sc->res_value;
             }
-            if (sc->op_status == SNP_ERR_OK && sc->res_op == SCALE_OP_CALIBRATE) {
-                /* persist first: calibrate_done means "stored, survives power-off"; it is sent when
-                 * the writer is done (app_poll) */
-                a->cfg.v[SNP_CONFIG_KEY_LOADCELL_COUNTS_PER_G] = sc->res_value;
-                config_save_start(&a->writer, &a->cfg);
-                a->cal_save = 1;
-            } else {
-                a->scale_done_due = sc->res_op;
-            }
+            a->tare_due = 1;
         }
     }
     /* the fault events, in code order (the exclusive groups: no data; desync; sample, stale) */
@@ -146,7 +132,7 @@ static void scale_task(struct app *a)
     }
     if (ev & (HX711_EV_UNPLUGGED | HX711_EV_DESYNC_FATAL)) {
         if (scale_abort(&a->scale, SNP_ERR_FAULTED)) {
-            a->scale_done_due = a->scale.res_op;
+            a->tare_due = 1;
         }
     }
 }
@@ -212,9 +198,8 @@ void app_poll(struct app *a)
         a->safe = 0;
         a->grip.state = SNP_GRIPPER_STATE_STOPPED;
     }
-    if (config_save_poll(OPAQUE(&a->writer), &a->cfg) && a->cal_save) {
-        a->cal_save = 0;
-        a->scale_done_due = SCALE_OP_CALIBRATE; /* calibration is in EEPROM: now report it */
+    if (config_save_poll(OPAQUE(&a->writer), &a->cfg)) {
+        a->saved_due = 1; /* the image is in EEPROM: config_saved */
     }
     rx_task(a);
     app_send_events(a);

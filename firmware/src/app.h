@@ -34,13 +34,12 @@ struct app {
     uint16_t ms_base_us;   /* low 16 bits of the board time of the last whole ms counted into now_ms */
     uint16_t now_ms;       /* 16-bit millisecond clock for timeouts (wrap-safe differences) */
     uint16_t host_seen_ms;
-    uint16_t hb_sent_ms;
     uint8_t reset_flags;
     uint8_t config_status;  /* CONFIG_LOAD_* at boot */
     uint8_t announced;      /* the boot announce is out */
     uint8_t safe;           /* safe state entered for the current latched faults */
-    uint8_t cal_save;       /* a calibration is being written to EEPROM (its result waits) */
-    uint8_t scale_done_due; /* result to send: SCALE_OP_TARE (tare_done) or SCALE_OP_CALIBRATE */
+    uint8_t tare_due;       /* tare_done to send */
+    uint8_t saved_due;      /* config_saved to send (a config_save's image is in EEPROM) */
     uint8_t hb_armed;       /* host heartbeat monitored (after identify) */
     struct config_writer writer;
     struct gripper grip;

@@ -21,6 +21,10 @@
 #define BOARD_LED_BIT 7
 #define BOARD_VIB_OC0B_ARDUINO_PIN 4
 #define BOARD_VIB_OC0A_ARDUINO_PIN (-1) /* OC0A is the LED pin on the Mega: not offered */
+#define BOARD_VIB_DDR DDRG
+#define BOARD_VIB_PORT PORTG
+#define BOARD_VIB_OC0B_BIT 5
+#define BOARD_VIB_OC0A_BIT 5 /* unused: no OC0A pin offered */
 #define BOARD_TYPE SNP_BOARD_TYPE_MEGA_ATMEGA2560
 #else
 /* Uno/Nano (ATmega328P): D2 = PD2, D3 = PD3, OC1A = D9 = PB1, OC0B = D5 = PD5, OC0A = D6 = PD6. */
@@ -39,6 +43,10 @@
 #define BOARD_LED_BIT 5
 #define BOARD_VIB_OC0B_ARDUINO_PIN 5
 #define BOARD_VIB_OC0A_ARDUINO_PIN 6
+#define BOARD_VIB_DDR DDRD
+#define BOARD_VIB_PORT PORTD
+#define BOARD_VIB_OC0B_BIT 5
+#define BOARD_VIB_OC0A_BIT 6
 #if defined(ARDUINO_AVR_NANO)
 #define BOARD_TYPE SNP_BOARD_TYPE_NANO_ATMEGA328P
 #else

@@ -24,7 +24,7 @@ static uint8_t cmd_identify(struct app *a, const snp_frame_t *f)
         link_u32(SNP_SCHEMA_HASH);
         link_u8(BOARD_TYPE);
         link_u16(SNP_CAPABILITY_SERVO | SNP_CAPABILITY_HX711 | SNP_CAPABILITY_EEPROM_CONFIG |
-                 SNP_CAPABILITY_HX711_RATE_PIN | SNP_CAPABILITY_SPREAD |
+                 SNP_CAPABILITY_SPREAD |
                  (a->vib.pin >= 0 ? SNP_CAPABILITY_VIBRATOR : 0u));
         link_u8(hal_uart_rx_capacity());
         link_u8(a->reset_flags);
@@ -33,6 +33,9 @@ static uint8_t cmd_identify(struct app *a, const snp_frame_t *f)
     return CMD_REPLIED;
 }
 
+/* ping is the host's heartbeat and its state query: pong is the board's heartbeat (time, gripper
+ * state, faults, aperture, target, pulse, streaming; protocol 2 folded heartbeat and state_reply
+ * into it). */
 static uint8_t cmd_ping(struct app *a, const snp_frame_t *f)
 {
     snp_ping_t in;
@@ -44,6 +47,12 @@ static uint8_t cmd_ping(struct app *a, const snp_frame_t *f)
         link_u8(f->seq);
         link_u16(in.token);
         link_bytes(&a->now_us, 4);
+        link_u8(a->grip.state);
+        link_u16(a->faults.active);
+        link_u16(a->grip.pos);
+        link_u16(a->grip.target);
+        link_u16(servo_read_us(&a->servo));
+        link_u8(a->scale.streaming);
         link_end();
     }
     return CMD_REPLIED;
@@ -83,20 +92,6 @@ static uint8_t cmd_stop(struct app *a, const snp_frame_t *f)
     return SNP_ERR_OK;
 }
 
-static uint8_t cmd_get_state(struct app *a, const snp_frame_t *f)
-{
-    if (link_begin(SNP_MSG_STATE_REPLY, SNP_MSG_STATE_REPLY_MIN_LEN)) {
-        link_u8(f->seq);
-        link_u8(a->grip.state);
-        link_u16(a->grip.pos);
-        link_u16(a->grip.target);
-        link_u16(servo_read_us(&a->servo));
-        link_u16(a->faults.active);
-        link_end();
-    }
-    return CMD_REPLIED;
-}
-
 _Static_assert(SCALE_BATCH_MAX == 16u, "scale_start.batch_samples is 1..16 in the spec");
 
 static uint8_t cmd_scale_start(struct app *a, const snp_frame_t *f)
@@ -108,8 +103,7 @@ static uint8_t cmd_scale_start(struct app *a, const snp_frame_t *f)
     }
     /* the unpack checked rate (10/80), gain (1..3) and batch (1..16) against the spec */
     hx711_power(&a->hx, 1, a->now_ms);
-    hx711_configure(&a->hx, m.rate, m.gain, a->now_ms);
-    app_apply_config(a, SNP_CONFIG_KEY_HX711_RATE_PIN);
+    hx711_configure(&a->hx, m.rate, m.gain, a->now_ms); /* the rate the RATE pin is wired for */
     scale_start(&a->scale, m.batch_samples);
     return SNP_ERR_OK;
 }
@@ -129,16 +123,20 @@ static uint8_t cmd_scale_power(struct app *a, const snp_frame_t *f)
         return err;
     }
     if (!m.on && scale_abort(&a->scale, SNP_ERR_BAD_STATE)) {
-        a->scale_done_due = a->scale.res_op;
+        a->tare_due = 1;
     }
     hx711_power(&a->hx, m.on, a->now_ms);
     return SNP_ERR_OK;
 }
 
 /* Averaging needs a running, healthy HX711, and the previous result out. */
-/* noinline: two callers (-30 B of flash) */
-__attribute__((noinline)) static uint8_t scale_usable(const struct app *a)
+static uint8_t cmd_tare(struct app *a, const snp_frame_t *f)
 {
+    snp_tare_t m;
+    uint8_t err = snp_read_tare(f->payload, &m);
+    if (err != SNP_ERR_OK) {
+        return err;
+    }
     if (a->hx.state == HX711_OFF) {
         return SNP_ERR_BAD_STATE;
     }
@@ -146,29 +144,7 @@ __attribute__((noinline)) static uint8_t scale_usable(const struct app *a)
     if (a->faults.present & bad) {
         return SNP_ERR_FAULTED;
     }
-    return (a->scale_done_due || a->cal_save) ? SNP_ERR_BUSY : SNP_ERR_OK; /* the previous result is not out yet */
-}
-
-static uint8_t cmd_tare(struct app *a, const snp_frame_t *f)
-{
-    snp_tare_t m;
-    uint8_t err = snp_read_tare(f->payload, &m);
-    if (err == SNP_ERR_OK) {
-        err = scale_usable(a);
-    }
-    return err == SNP_ERR_OK ? scale_tare(&a->scale, m.n_samples) : err;
-}
-
-static uint8_t cmd_calibrate(struct app *a, const snp_frame_t *f)
-{
-    snp_calibrate_t m;
-    uint8_t err = snp_read_calibrate(f->payload, &m);
-    if (err == SNP_ERR_OK) {
-        err = scale_usable(a);
-    }
-    return err == SNP_ERR_OK ? scale_calibrate(&a->scale, m.known_mass_g_x100, m.n_samples,
-                                               a->cfg.v[SNP_CONFIG_KEY_LOADCELL_OFFSET_COUNTS])
-                             : err;
+    return a->tare_due ? SNP_ERR_BUSY /* the previous result is not out yet */ : scale_tare(&a->scale, m.n_samples);
 }
 
 static uint8_t cmd_vibrate(struct app *a, const snp_frame_t *f)
@@ -261,23 +237,23 @@ static uint8_t cmd_clear_fault(struct app *a, const snp_frame_t *f)
     return err == SNP_ERR_OK ? fault_clear(&a->faults, m.mask) : err;
 }
 
-/* The payload length of each command at index msg_id - 1 (host-to-board ids run 1..17 without
+/* The payload length of each command at index msg_id - 1 (host-to-board ids run 1..15 without
  * a gap; host-to-board payloads are fixed-size; the lengths come from the generated header, so
  * they cannot drift from the spec). run() tests the length, so the handlers use snp_read_*: the
  * generated unpack without the length test. */
 #define LEN(name) [SNP_MSG_##name - 1u] = SNP_MSG_##name##_MIN_LEN
 static const uint8_t cmd_len[] ROM = {
-    LEN(IDENTIFY), LEN(PING), LEN(SET_APERTURE), LEN(SPREAD), LEN(STOP), LEN(GET_STATE),
-    LEN(SCALE_START), LEN(SCALE_STOP), LEN(SCALE_POWER), LEN(TARE), LEN(CALIBRATE), LEN(VIBRATE),
+    LEN(IDENTIFY), LEN(PING), LEN(SET_APERTURE), LEN(SPREAD), LEN(STOP),
+    LEN(SCALE_START), LEN(SCALE_STOP), LEN(SCALE_POWER), LEN(TARE), LEN(VIBRATE),
     LEN(CONFIG_GET), LEN(CONFIG_SET), LEN(CONFIG_SAVE), LEN(CONFIG_RESET), LEN(CLEAR_FAULT),
 };
 #undef LEN
 #define CMD_COUNT (sizeof cmd_len / sizeof cmd_len[0])
-_Static_assert(CMD_COUNT == 17u && SNP_MSG_IDENTIFY == 1u && SNP_MSG_SCALE_POWER == CMD_COUNT,
-               "host-to-board ids are 1..17, one handler each");
+_Static_assert(CMD_COUNT == 15u && SNP_MSG_IDENTIFY == 1u && SNP_MSG_SCALE_POWER == CMD_COUNT,
+               "host-to-board ids are 1..15, one handler each");
 
 /* Dispatch by a switch, not a table of handler pointers: LTO inlines each handler (one call
- * site each), so 17 prologues/epilogues and the pointer table go (measured -18 B). */
+ * site each), so 15 prologues/epilogues and the pointer table go (measured -18 B). */
 static uint8_t run(struct app *a, const snp_frame_t *f)
 {
     if (f->msg_id >= SNP_MSG_ACK) {
@@ -299,12 +275,10 @@ static uint8_t run(struct app *a, const snp_frame_t *f)
     CMD(SET_APERTURE, cmd_set_aperture);
     CMD(SPREAD, cmd_spread);
     CMD(STOP, cmd_stop);
-    CMD(GET_STATE, cmd_get_state);
     CMD(SCALE_START, cmd_scale_start);
     CMD(SCALE_STOP, cmd_scale_stop);
     CMD(SCALE_POWER, cmd_scale_power);
     CMD(TARE, cmd_tare);
-    CMD(CALIBRATE, cmd_calibrate);
     CMD(VIBRATE, cmd_vibrate);
     CMD(CONFIG_GET, cmd_config_get);
     CMD(CONFIG_SET, cmd_config_set);

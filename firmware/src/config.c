@@ -98,29 +98,12 @@ uint8_t config_set(struct config *c, uint8_t key, int32_t value)
     return err;
 }
 
-/* Pins the firmware already drives (UART, HX711, servo, LED) cannot be re-used. */
-static uint8_t pin_taken(int8_t pin)
-{
-    return pin == 0 || pin == 1 || pin == 2 || pin == 3 || pin == 13 ||
-#if defined(__AVR_ATmega2560__)
-           pin == 11;
-#else
-           pin == 9;
-#endif
-}
-
-/* Pin keys range over -1..19 (checked on every store): their low byte is the value. */
+/* The pin key ranges over -1..19 (checked on every store): its low byte is the value. A PWM pin
+ * of this board is none of the pins the firmware drives otherwise (UART, HX711, servo, LED). */
 uint8_t config_pins_ok(const struct config *c)
 {
     int8_t vib = (int8_t)c->v[SNP_CONFIG_KEY_VIBRATOR_PIN];
-    if (vib >= 0 && !hal_vib_pin_ok(vib)) {
-        return SNP_ERR_OUT_OF_RANGE;
-    }
-    int8_t rate = (int8_t)c->v[SNP_CONFIG_KEY_HX711_RATE_PIN];
-    if (rate >= 0 && (pin_taken(rate) || rate == vib)) {
-        return SNP_ERR_OUT_OF_RANGE;
-    }
-    return SNP_ERR_OK;
+    return (vib >= 0 && !hal_vib_pin_ok(vib)) ? SNP_ERR_OUT_OF_RANGE : SNP_ERR_OK;
 }
 
 uint8_t config_consistent(const struct config *c)

@@ -14,7 +14,7 @@ extern "C" {
 /* EEPROM image: magic "SN" | layout version | key count | int32 LE per key | crc16 LE. */
 #define CONFIG_MAGIC0 0x53u
 #define CONFIG_MAGIC1 0x4Eu
-#define CONFIG_LAYOUT_VERSION 1u
+#define CONFIG_LAYOUT_VERSION 2u /* 2: protocol 2's 17 keys */
 #define CONFIG_HEADER_BYTES 4u
 #define CONFIG_DATA_BYTES (CONFIG_HEADER_BYTES + 4u * SNP_CONFIG_KEY_COUNT) /* = sizeof(struct config) */
 #define CONFIG_IMAGE_BYTES (CONFIG_DATA_BYTES + 2u)
@@ -54,7 +54,7 @@ uint8_t config_load(struct config *c);
 uint8_t config_set(struct config *c, uint8_t key, int32_t value);
 /* SNP_ERR_OK when the calibration table, soft and pulse limits and pins make sense together. */
 uint8_t config_consistent(const struct config *c);
-/* The vibrator pin is a PWM pin of this board, the RATE pin collides with nothing. */
+/* The vibrator pin is a PWM pin of this board (or -1). */
 uint8_t config_pins_ok(const struct config *c);
 
 /* Byte i of the EEPROM image (header, values, then crc). */

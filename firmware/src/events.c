@@ -1,5 +1,6 @@
 /* Board-to-host traffic other than replies, in priority order: the boot announce first, then
- * faults, gripper events, vibrator, tare/calibrate results, sample batches, heartbeat. Each
+ * faults, gripper events, vibrator, tare result, config saved, sample batches. (The board's
+ * heartbeat is the pong to the host's ping since protocol 2.) Each
  * source keeps its event pending until the UART ring has room, so nothing waits and nothing is
  * lost except samples (counted by the index gap). */
 #include "app.h"
@@ -60,17 +61,14 @@ _Static_assert(sizeof(struct gripper_done) == SNP_MSG_MOVE_DONE_MIN_LEN &&
 _Static_assert(offsetof(struct vibrator, done_early) == offsetof(struct vibrator, done_ms) + 2u &&
                    SNP_MSG_VIBRATE_DONE_MIN_LEN == 3u,
                "vibrate_done is done_ms, done_early");
-_Static_assert(SNP_MSG_TARE_DONE_MIN_LEN == 9u && SNP_MSG_CALIBRATE_DONE_MIN_LEN == 7u &&
+_Static_assert(SNP_MSG_TARE_DONE_MIN_LEN == 7u && SNP_MSG_CONFIG_SAVED_MIN_LEN == 0u &&
                    offsetof(struct scale, res_value) == offsetof(struct scale, op_status) + 1u &&
-                   offsetof(struct scale, res_noise) == offsetof(struct scale, op_status) + 5u &&
-                   offsetof(struct scale, res_n) == offsetof(struct scale, op_status) + 7u,
-               "tare_done = status, i32 value, u16 noise, n_samples; calibrate_done = status, i32 value, "
-               "n_samples (in the noise slot)");
+                   offsetof(struct scale, res_n) == offsetof(struct scale, op_status) + 5u,
+               "tare_done = status, i32 value, n_samples; config_saved has no payload");
 
 /* The events that are one block of struct app's bytes, in sending order: gripper (spread
- * phases, spread_done, move_done), vibrator, tare/calibrate result. A row's event is due while
- * its bit is set in its flag byte, which is cleared once the frame is out. (A calibration is in
- * EEPROM before its result is flagged: scale_task starts the writer, app_poll flags its end.) */
+ * phases, spread_done, move_done), vibrator, tare result, config saved. A row's event is due
+ * while its bit is set in its flag byte, which is cleared once the frame is out. */
 #define EV(flag, bit, id, field) \
     {offsetof(struct app, flag), offsetof(struct app, field), bit, SNP_MSG_##id, SNP_MSG_##id##_MIN_LEN}
 static const struct block_event {
@@ -83,8 +81,8 @@ static const struct block_event {
     EV(grip.ev, GRIPPER_EV_SPREAD_DONE, SPREAD_DONE, grip.sp),
     EV(grip.ev, GRIPPER_EV_MOVE_DONE, MOVE_DONE, grip.done),
     EV(vib.ev, 1u, VIBRATE_DONE, vib.done_ms),
-    EV(scale_done_due, SCALE_OP_TARE, TARE_DONE, scale.op_status),
-    EV(scale_done_due, SCALE_OP_CALIBRATE, CALIBRATE_DONE, scale.op_status),
+    EV(tare_due, 1u, TARE_DONE, scale.op_status),
+    EV(saved_due, 1u, CONFIG_SAVED, saved_due), /* no payload */
 };
 #undef EV
 #define BLOCK_EVENTS (sizeof block_events / sizeof block_events[0])
@@ -127,23 +125,6 @@ static uint8_t send_batch(struct app *a)
     return 1;
 }
 
-static void send_heartbeat(struct app *a)
-{
-    if ((uint16_t)(a->now_ms - a->hb_sent_ms) < config_u16(&a->cfg, SNP_CONFIG_KEY_HEARTBEAT_PERIOD_S)) {
-        return;
-    }
-    if (!link_begin(SNP_MSG_HEARTBEAT, SNP_MSG_HEARTBEAT_MIN_LEN)) {
-        return;
-    }
-    link_bytes(&a->now_us, 4);
-    link_u8(a->grip.state);
-    link_u16(a->faults.active);
-    link_u16(a->grip.pos);
-    link_u8(a->scale.streaming);
-    link_end();
-    a->hb_sent_ms = a->now_ms;
-}
-
 void app_send_events(struct app *a)
 {
     if (!a->announced) { /* 0 after boot: the zeroed app is due to announce */
@@ -152,7 +133,7 @@ void app_send_events(struct app *a)
         }
         a->announced = 1;
     }
-    if (send_faults(a) && send_block_events(a) && send_batch(a)) {
-        send_heartbeat(a);
+    if (send_faults(a) && send_block_events(a)) {
+        (void)send_batch(a);
     }
 }

@@ -22,8 +22,6 @@ void hal_hx711_sck(uint8_t high);
 /* One SCK pulse, returns DOUT sampled while SCK is high. Interrupts are off only for the
  * high phase (about 1 us), so no ISR can stretch it towards the 60 us power-down limit. */
 uint8_t hal_hx711_pulse(void);
-/* Drive the HX711 RATE pin (Arduino pin number, -1 = hard-wired): high = 80 SPS. */
-void hal_hx711_rate(int8_t pin, uint8_t fast);
 
 /* Servo on OC1A: Timer1 fast PWM, 50 Hz, one tick = 0.5 us. ticks = 0 stops the output. */
 void hal_servo_init(void);

@@ -5,9 +5,6 @@
 #include <avr/io.h>
 #include <avr/wdt.h>
 
-#ifdef SNP_NO_ARDUINO_CORE
-#define ARDUINO_MAIN /* the variant's pin tables (for pin_out), defined here: no core is linked */
-#endif
 #include <Arduino.h>
 
 #include "board.h"
@@ -80,60 +77,6 @@ uint8_t hal_hx711_pulse(void)
     return bit;
 }
 
-/* An Arduino pin as an output at a level (the 328P's map by arithmetic, the Mega's through the
- * core's pin tables) but without pinMode/digitalWrite: those also switch off a timer's PWM on the
- * pin, which none of our callers needs (hal_vib_set clears its own COM bits first, the RATE
- * pin is never a PWM output), and cost ~300 bytes of flash. Interrupts are held off for the
- * read-modify-write, as digitalWrite does. */
-static void pin_out(uint8_t pin, uint8_t high)
-{
-#if defined(__AVR_ATmega328P__)
-    /* The Uno/Nano map is three runs: D0-D7 = PD0-7, D8-D13 = PB0-5, A0-A5 (14-19) = PC0-5; each
-     * port's PINx, DDRx, PORTx registers lie in a row. Arithmetic instead of the core's four
-     * flash tables (measured smaller). */
-    volatile uint8_t *reg; /* PINx */
-    if (pin < 8u) {
-        reg = &PIND;
-    } else if (pin < 14u) {
-        reg = &PINB;
-        pin = (uint8_t)(pin - 8u);
-    } else if (pin < 20u) {
-        reg = &PINC;
-        pin = (uint8_t)(pin - 14u);
-    } else {
-        return;
-    }
-    uint8_t bit = (uint8_t)(1u << pin);
-    volatile uint8_t *out = reg + 2; /* PORTx */
-    uint8_t sreg = SREG;
-    cli();
-    reg[1] |= bit; /* DDRx */
-#else
-    uint8_t port = digitalPinToPort(pin);
-    if (port == NOT_A_PIN) {
-        return;
-    }
-    uint8_t bit = digitalPinToBitMask(pin);
-    volatile uint8_t *out = portOutputRegister(port);
-    uint8_t sreg = SREG;
-    cli();
-    *portModeRegister(port) |= bit;
-#endif
-    if (high) {
-        *out |= bit;
-    } else {
-        *out &= (uint8_t)~bit;
-    }
-    SREG = sreg;
-}
-
-void hal_hx711_rate(int8_t pin, uint8_t fast)
-{
-    if (pin >= 0) {
-        pin_out((uint8_t)pin, fast);
-    }
-}
-
 void hal_servo_init(void)
 {
     /* Fast PWM mode 14 (TOP = ICR1), clk/8: 0.5 us per tick, 40000 ticks = 20 ms frame.
@@ -172,7 +115,15 @@ void hal_vib_set(int8_t pin, uint8_t duty)
     }
     uint8_t oc0b = pin == BOARD_VIB_OC0B_ARDUINO_PIN;
     uint8_t com = oc0b ? _BV(COM0B1) : _BV(COM0A1);
-    pin_out((uint8_t)pin, 0); /* an output, PORT low: the timer drives it while COM is set */
+    /* an output, PORT low: the timer drives it while COM is set (the two OC0x pins share a port
+     * on the 328P; the Mega offers OC0B only). Not pinMode/digitalWrite: they also switch the
+     * timer's PWM off and cost ~300 B of flash. */
+    uint8_t bit = oc0b ? _BV(BOARD_VIB_OC0B_BIT) : _BV(BOARD_VIB_OC0A_BIT);
+    uint8_t sreg = SREG;
+    cli();
+    BOARD_VIB_PORT &= (uint8_t)~bit;
+    BOARD_VIB_DDR |= bit;
+    SREG = sreg;
     if (duty == 0u) {
         TCCR0A &= (uint8_t)~com; /* pin back to PORT: low */
         return;

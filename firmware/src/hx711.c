@@ -11,13 +11,6 @@
 /* 4 periods at 10 or 80 SPS (the only rates: the spec's enum), without a division routine */
 #define HX711_P4_MS(rate_sps) ((uint16_t)((rate_sps) == 10u ? 400u : 50u))
 
-/* noinline: three callers */
-__attribute__((noinline)) void hx711_set_unplug_timeout(struct hx711 *h, uint16_t unplug_ms)
-{
-    uint16_t min_ms = HX711_STALE_MS(h);
-    h->unplug_ms = unplug_ms < min_ms ? min_ms : unplug_ms;
-}
-
 /* noinline: five callers (-18 B) */
 __attribute__((noinline)) static void enter(struct hx711 *h, uint8_t state, uint16_t now_ms)
 {
@@ -35,7 +28,7 @@ static void wake(struct hx711 *h, uint16_t now_ms)
     enter(h, HX711_WAKING, now_ms);
 }
 
-/* h is all zeros (app_init zeroes the app); the unplug timeout is set next (app_apply_all_config) */
+/* h is all zeros (app_init zeroes the app) */
 void hx711_init(struct hx711 *h, uint8_t rate_sps, uint8_t gain_pulses, uint16_t now_ms)
 {
     hal_hx711_init();
@@ -54,7 +47,6 @@ void hx711_configure(struct hx711 *h, uint8_t rate_sps, uint8_t gain_pulses, uin
     }
     if (p4_ms != h->p4_ms) {
         h->p4_ms = p4_ms;
-        hx711_set_unplug_timeout(h, h->unplug_ms);
         if (h->state == HX711_RUN || h->state == HX711_WAKING) {
             enter(h, HX711_WAKING, now_ms);
         }
@@ -106,7 +98,7 @@ static uint8_t check_timeouts(struct hx711 *h, uint16_t now_ms)
         h->not_ready = 1;
         ev |= HX711_EV_NOT_READY;
     }
-    if (!h->unplugged && quiet > h->unplug_ms) {
+    if (!h->unplugged && quiet > HX711_UNPLUG_MS) {
         h->unplugged = 1;
         ev |= HX711_EV_UNPLUGGED;
     }

@@ -20,6 +20,9 @@ extern "C" {
 #define HX711_RESET_US 100u      /* > 60 us power-down threshold */
 #define HX711_DESYNC_FATAL 3u    /* consecutive desyncs before the latched fault */
 #define HX711_RATE_WINDOW 32u    /* samples per observed-rate check */
+/* No data-ready for this long (after settling) is an unplugged HX711: "a few sample periods",
+ * 12 at 80 SPS, 1.5 at 10 SPS (no less: the stale-gap check fires there). */
+#define HX711_UNPLUG_MS 150u
 
 #define HX711_SAT_HIGH 0x7FFFFFL
 #define HX711_SAT_LOW (-0x800000L)
@@ -27,7 +30,7 @@ extern "C" {
 /* hx711_poll() result bits. The five fault bits are 1 << their SNP_FAULT_CODE_* (the app
  * raises them in one loop); h->detail is the fault detail of all but SATURATED (h->value). */
 #define HX711_EV_NOT_READY 0x01u    /* no data-ready for 2 periods (entered); detail = time without data, us */
-#define HX711_EV_UNPLUGGED 0x02u    /* no data-ready for the unplug timeout (entered); detail as NOT_READY */
+#define HX711_EV_UNPLUGGED 0x02u    /* no data-ready for HX711_UNPLUG_MS (entered); detail as NOT_READY */
 #define HX711_EV_DESYNC_FATAL 0x04u /* HX711_DESYNC_FATAL in a row; detail = desyncs in a row */
 #define HX711_EV_SATURATED 0x08u    /* the sample is at full scale */
 #define HX711_EV_STALE 0x10u        /* gap since the previous sample > 1.5 periods; detail = gap us */
@@ -46,7 +49,6 @@ struct hx711 { /* member order measured on the image (-8 B) */
     uint8_t not_ready, unplugged; /* conditions currently raised */
     uint8_t win_n;       /* samples in the rate window, from 1; 0: none since enter() */
     uint8_t state;
-    uint16_t unplug_ms;  /* configured timeout, >= 1.5 periods */
     uint16_t p4_ms;      /* 4 sample periods: 50 ms at 80 SPS, 400 ms at 10 SPS */
     uint16_t t_state_ms; /* entry into the current state */
     uint16_t t_last_ms;  /* last data-ready */
@@ -57,12 +59,11 @@ struct hx711 { /* member order measured on the image (-8 B) */
 };
 
 /* rate_sps: 10 or 80 (the spec's hx711_rate; anything else counts as 80). */
-/* h must be all zeros (app_init zeroes the whole app once); hx711_set_unplug_timeout follows. */
+/* h must be all zeros (app_init zeroes the whole app once). */
 void hx711_init(struct hx711 *h, uint8_t rate_sps, uint8_t gain_pulses, uint16_t now_ms);
 /* Rate (10 or 80) and gain for the following conversions; a gain change drops one sample, a
  * rate change restarts settling. */
 void hx711_configure(struct hx711 *h, uint8_t rate_sps, uint8_t gain_pulses, uint16_t now_ms);
-void hx711_set_unplug_timeout(struct hx711 *h, uint16_t unplug_ms);
 void hx711_power(struct hx711 *h, uint8_t on, uint16_t now_ms);
 /* now_us16: the low 16 bits of the us clock (for the reset hold only). */
 uint8_t hx711_poll(struct hx711 *h, uint16_t now_ms, uint16_t now_us16);

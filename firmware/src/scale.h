@@ -1,6 +1,7 @@
 /* Load-cell scale: batches raw HX711 counts for streaming (index + board time of the first
  * sample; a sample that finds the buffer full is counted but dropped, so the host sees a gap),
- * and the averaging behind tare and calibrate, which complete only when their samples are in. */
+ * and the averaging behind tare, which completes only when its samples are in. (Calibration,
+ * counts/g, is the host's since protocol 2: it averages the stream and stores the result.) */
 #ifndef SNP_SCALE_H
 #define SNP_SCALE_H
 
@@ -11,29 +12,21 @@ extern "C" {
 #endif
 
 #define SCALE_BATCH_MAX 16u
-#define SCALE_OP_NONE 0u
-#define SCALE_OP_TARE 1u
-#define SCALE_OP_CALIBRATE 2u
-/* A sample further than this from the first one of an average means the load moved. */
+/* A sample further than this from the first one of an average means the load moved (it also
+ * bounds the sum: 1000 x 2^21 < 2^31). */
 #define SCALE_UNSTABLE_COUNTS (1L << 21)
-/* Calibration sanity: |loaded - tare| must exceed this and 10x the peak-to-peak noise. */
-#define SCALE_MIN_CAL_DELTA 500L
-#define SCALE_NOISE_FACTOR 10L
 
-/* Packed: the result fields lie as tare_done / calibrate_done have them (events.c). */
+/* Packed: the result fields lie as tare_done has them (events.c). */
 struct __attribute__((packed)) scale {
     uint8_t streaming, flush, batch_n, count;
     uint32_t index;       /* samples since scale_start, dropped ones included */
 
-    uint8_t op;
-    uint8_t op_status;   /* the result, in wire order: status, value, noise (tare only), n */
-    int32_t res_value;   /* tare: offset counts; calibrate: counts/g x1000; 0 after an error */
-    uint16_t res_noise, res_n;
+    uint8_t op;          /* a tare is averaging */
+    uint8_t op_status;   /* the result, in wire order: status, value, n */
+    int32_t res_value;   /* the mean (the new offset), 0 after an error */
+    uint16_t res_n;
     uint16_t op_n, op_got;
-    int32_t op_x0, op_sum, op_min, op_max;
-    int32_t op_offset; /* the tare offset the op leaves: calibrate, the one it is measured against; tare, its mean */
-    uint32_t op_mass_cg; /* 0.01 g */
-    uint8_t res_op;
+    int32_t op_x0, op_sum;
     /* sample_batch as the wire has it; last: everything above is within the 63-byte ldd/std
      * displacement of the struct */
     uint32_t first_index; /* of buf[0] */
@@ -44,15 +37,14 @@ struct __attribute__((packed)) scale {
 void scale_init(struct scale *s);
 void scale_start(struct scale *s, uint8_t batch_n);
 void scale_stop(struct scale *s); /* the partial batch is still sent */
-/* A new sample from the HX711; returns 1 when it completed a tare/calibrate (see res_*). */
+/* A new sample from the HX711; returns 1 when it completed a tare (see op_status, res_*). */
 uint8_t scale_sample(struct scale *s, int32_t counts, uint32_t t_us, uint8_t saturated);
 uint8_t scale_batch_ready(const struct scale *s);
 int32_t scale_batch_sample(const struct scale *s, uint8_t i);
 void scale_batch_sent(struct scale *s);
-/* Averaging operations: SNP_ERR_BUSY while one runs. offset = the current tare (for calibrate). */
+/* Average the next n samples: SNP_ERR_BUSY while a tare runs. */
 uint8_t scale_tare(struct scale *s, uint16_t n);
-uint8_t scale_calibrate(struct scale *s, uint32_t mass_cg, uint16_t n, int32_t offset);
-/* End a running tare/calibrate with an error (HX711 fault): returns 1 if one was running. */
+/* End a running tare with an error (HX711 fault): returns 1 if one was running. */
 uint8_t scale_abort(struct scale *s, uint8_t status);
 
 #ifdef __cplusplus

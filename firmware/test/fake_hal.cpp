@@ -104,12 +104,6 @@ uint8_t hal_hx711_pulse(void)
     return bit;
 }
 
-void hal_hx711_rate(int8_t pin, uint8_t fast)
-{
-    board.rate_pin = pin;
-    board.rate_fast = fast;
-}
-
 void hal_servo_init(void) { board.servo_init = true; }
 
 void hal_servo_set_ticks(uint16_t ticks)

@@ -43,8 +43,6 @@ struct FakeBoard {
     bool wdt = false;
     uint32_t wdt_kicks = 0;
     bool led = false;
-    int8_t rate_pin = -1;
-    bool rate_fast = false;
 };
 
 extern FakeBoard board;

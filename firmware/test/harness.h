@@ -96,7 +96,7 @@ class Board {
         for (auto it = out.rbegin(); it != out.rend(); ++it) {
             const Frame &f = *it;
             if ((f.msg_id == SNP_MSG_ACK || f.msg_id == SNP_MSG_NAK || f.msg_id == SNP_MSG_IDENTIFY_REPLY ||
-                 f.msg_id == SNP_MSG_PONG || f.msg_id == SNP_MSG_STATE_REPLY || f.msg_id == SNP_MSG_CONFIG_VALUE) &&
+                 f.msg_id == SNP_MSG_PONG || f.msg_id == SNP_MSG_CONFIG_VALUE) &&
                 !f.payload.empty() && f.payload[0] == s) {
                 return &f;
             }

@@ -1,5 +1,5 @@
 // The whole firmware through its wire protocol: handshake, validation, duplicates, CRC
-// damage, heartbeat loss, tare/calibrate end to end, boot reports.
+// damage, heartbeat loss, tare and the calibration's config_saved end to end, boot reports.
 #include "harness.h"
 
 #include "calib.h"
@@ -153,7 +153,7 @@ TEST(App, OutOfRangeIsNakedAndNothingMoves)
     s = b.cmd0(77);
     b.run(2000);
     EXPECT_EQ(b.nak_code(s), SNP_ERR_UNKNOWN_MSG);
-    s = b.cmd0(SNP_MSG_HEARTBEAT);
+    s = b.cmd0(SNP_MSG_PONG);
     b.run(2000);
     EXPECT_EQ(b.nak_code(s), SNP_ERR_BAD_DIRECTION);
     EXPECT_TRUE(board.servo_writes.empty());
@@ -276,8 +276,17 @@ TEST(App, PingsKeepTheLinkAlive)
         b.run(1000000, 1000);
     }
     EXPECT_FALSE(b.a.safe);
-    EXPECT_EQ(b.of(SNP_MSG_PONG).size(), 10u);
-    EXPECT_GE(b.of(SNP_MSG_HEARTBEAT).size(), 15u);  // board heartbeat every 0.5 s
+    auto pongs = b.of(SNP_MSG_PONG);
+    ASSERT_EQ(pongs.size(), 10u);
+    // the pong is the board's heartbeat: time, gripper state, faults, aperture, target, pulse
+    snp_pong_t m;
+    ASSERT_EQ(snp_unpack_pong(pongs[9].payload.data(), (uint8_t)pongs[9].payload.size(), &m), SNP_ERR_OK);
+    EXPECT_EQ(m.token, 9u);
+    EXPECT_GT(m.t_us, 9000000u);  // the board time at send: 10 pings 1 s apart
+    EXPECT_LE(m.t_us, b.a.now_us);
+    EXPECT_EQ(m.state, b.a.grip.state);
+    EXPECT_EQ(m.faults, b.a.faults.active);
+    EXPECT_EQ(m.streaming, 0u);
 }
 
 TEST(App, TareIsAckedAtOnceAndDoneWhenAveraged)
@@ -302,43 +311,48 @@ TEST(App, TareIsAckedAtOnceAndDoneWhenAveraged)
     EXPECT_EQ(board.eeprom_writes, 0u);  // tare does not wear the EEPROM
 }
 
-TEST(App, CalibrationIsPersistedBeforeItIsReported)
+TEST(App, ConfigSavedIsSentOnceTheImageIsInEeprom)
 {
+    // Scale calibration as the host does it since protocol 2: tare, then counts/g computed on the
+    // host, stored with config_set + config_save; config_saved means "survives a power cycle".
     Board b;
     b.identify();
     board.hx.value = 1000;
     snp_tare_t t = {4};
     b.cmd(SNP_MSG_TARE, t, snp_pack_tare);
     b.run(200000, 500);
-    board.hx.value = 1000 + 42000;  // 100 g at 420 counts/g
-    snp_calibrate_t cal = {10000, 4};
-    b.cmd(SNP_MSG_CALIBRATE, cal, snp_pack_calibrate);
-    b.run(100000, 500);
+    snp_config_set_t cpg = {SNP_CONFIG_KEY_LOADCELL_COUNTS_PER_G, 333000};
+    b.cmd(SNP_MSG_CONFIG_SET, cpg, snp_pack_config_set);
+    uint8_t s = b.cmd0(SNP_MSG_CONFIG_SAVE);
+    b.run(2000);
+    EXPECT_TRUE(b.acked(s));  // acked at start
+    EXPECT_TRUE(b.of(SNP_MSG_CONFIG_SAVED).empty());
     b.run(600000, 1000);
-    auto done = b.of(SNP_MSG_CALIBRATE_DONE);
-    ASSERT_EQ(done.size(), 1u);
-    snp_calibrate_done_t m;
-    ASSERT_EQ(snp_unpack_calibrate_done(done[0].payload.data(), (uint8_t)done[0].payload.size(), &m), SNP_ERR_OK);
-    EXPECT_EQ(m.status, SNP_ERR_OK);
-    EXPECT_EQ(m.counts_per_g_x1000, 420000);
+    auto saved = b.of(SNP_MSG_CONFIG_SAVED);
+    ASSERT_EQ(saved.size(), 1u);
+    EXPECT_TRUE(saved[0].payload.empty());
     struct config c;
     ASSERT_EQ(config_load(&c), CONFIG_LOAD_OK);  // what a power cycle would read
-    EXPECT_EQ(c.v[SNP_CONFIG_KEY_LOADCELL_COUNTS_PER_G], 420000);
-    EXPECT_EQ(c.v[SNP_CONFIG_KEY_LOADCELL_OFFSET_COUNTS], 1000);
+    EXPECT_EQ(c.v[SNP_CONFIG_KEY_LOADCELL_COUNTS_PER_G], 333000);
+    EXPECT_EQ(c.v[SNP_CONFIG_KEY_LOADCELL_OFFSET_COUNTS], 1000);  // the tare's offset
+    b.run(600000, 1000);
+    EXPECT_EQ(b.of(SNP_MSG_CONFIG_SAVED).size(), 1u);  // once per config_save
 }
 
-TEST(App, CalibrationWithoutLoadIsRejected)
+TEST(App, TareOfAMovingLoadIsRefused)
 {
     Board b;
     b.identify();
-    board.hx.value = 100;  // 100 counts above the (default 0) tare for "100 g"
-    snp_calibrate_t cal = {10000, 4};
-    b.cmd(SNP_MSG_CALIBRATE, cal, snp_pack_calibrate);
-    b.run(300000, 500);
-    auto done = b.of(SNP_MSG_CALIBRATE_DONE);
+    board.hx.value = 100;
+    snp_tare_t t = {8};
+    b.cmd(SNP_MSG_TARE, t, snp_pack_tare);
+    b.run(80000, 500);
+    board.hx.value = 100 + (1 << 21) + 1;  // the load moved by more than 2^21 counts
+    b.run(200000, 500);
+    auto done = b.of(SNP_MSG_TARE_DONE);
     ASSERT_EQ(done.size(), 1u);
-    EXPECT_EQ(done[0].payload[0], SNP_ERR_CAL_DELTA_TOO_SMALL);
-    EXPECT_EQ(b.a.cfg.v[SNP_CONFIG_KEY_LOADCELL_COUNTS_PER_G], 420000);  // unchanged default
+    EXPECT_EQ(done[0].payload[0], SNP_ERR_OUT_OF_RANGE);
+    EXPECT_EQ(b.a.cfg.v[SNP_CONFIG_KEY_LOADCELL_OFFSET_COUNTS], 0);  // unchanged default
 }
 
 TEST(App, StreamsEverySampleWithContiguousIndices)

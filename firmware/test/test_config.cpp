@@ -139,9 +139,10 @@ TEST_F(Config, PinsMustBeUsable)
     EXPECT_EQ(config_pins_ok(&c), SNP_ERR_OK);
     c.v[SNP_CONFIG_KEY_VIBRATOR_PIN] = 7;  // not a Timer0 PWM pin
     EXPECT_NE(config_pins_ok(&c), SNP_ERR_OK);
-    config_defaults(&c);
-    c.v[SNP_CONFIG_KEY_HX711_RATE_PIN] = 3;  // HX711 SCK
+    c.v[SNP_CONFIG_KEY_VIBRATOR_PIN] = 3;  // HX711 SCK
     EXPECT_NE(config_pins_ok(&c), SNP_ERR_OK);
-    c.v[SNP_CONFIG_KEY_HX711_RATE_PIN] = 8;
+    c.v[SNP_CONFIG_KEY_VIBRATOR_PIN] = 6;  // OC0A
+    EXPECT_EQ(config_pins_ok(&c), SNP_ERR_OK);
+    c.v[SNP_CONFIG_KEY_VIBRATOR_PIN] = -1;  // none
     EXPECT_EQ(config_pins_ok(&c), SNP_ERR_OK);
 }

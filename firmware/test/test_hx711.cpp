@@ -17,7 +17,6 @@ class Hx711 : public ::testing::Test {
         fake_reset();
         board.hx.next_ready_us = 4 * board.hx.period_us;  // settling after power-up
         hx711_init(&h, 80, 1, now_ms());
-        hx711_set_unplug_timeout(&h, 150);  // as app_apply_all_config does after it
     }
     void run_ms(uint32_t ms)
     {

@@ -1,4 +1,4 @@
-// Tare/calibrate averaging and the streaming buffer.
+// The tare average and the streaming buffer (counts/g is computed on the host since protocol 2).
 #include <gtest/gtest.h>
 
 #include "scale.h"
@@ -15,10 +15,7 @@ TEST(Scale, TareCompletesOnlyWhenItsSamplesAreIn)
     EXPECT_EQ(scale_sample(&s, 1001, 0, 0), 0);
     EXPECT_EQ(scale_sample(&s, 1005, 0, 0), 1);
     EXPECT_EQ(s.op_status, SNP_ERR_OK);
-    EXPECT_EQ(s.res_op, SCALE_OP_TARE);
-    EXPECT_EQ(s.res_value, 1002);  // 1002.0 mean
-    EXPECT_EQ(s.op_offset, 1002);  // the offset the tare leaves (app.c stores it)
-    EXPECT_EQ(s.res_noise, 5);     // peak to peak
+    EXPECT_EQ(s.res_value, 1002);  // 1002.0 mean: the offset the tare leaves (app.c stores it)
     EXPECT_EQ(s.res_n, 4);
 }
 
@@ -32,51 +29,6 @@ TEST(Scale, TareMeanRoundsNegativeCountsCorrectly)
     EXPECT_EQ(s.res_value, -8000002);  // -8000001.5 rounds away from zero
 }
 
-TEST(Scale, CalibrateComputesCountsPerGram)
-{
-    struct scale s;
-    scale_init(&s);
-    ASSERT_EQ(scale_calibrate(&s, 50000, 3, 1000), SNP_ERR_OK);  // 500.00 g on a tare of 1000
-    scale_sample(&s, 211000, 0, 0);
-    scale_sample(&s, 211001, 0, 0);
-    ASSERT_EQ(scale_sample(&s, 210999, 0, 0), 1);
-    EXPECT_EQ(s.op_status, SNP_ERR_OK);
-    EXPECT_EQ(s.res_value, 420000);  // 420.000 counts/g
-    EXPECT_EQ(s.op_offset, 1000);
-}
-
-TEST(Scale, CalibrateKeepsFractionalCountsPerGram)
-{
-    struct scale s;
-    scale_init(&s);
-    scale_calibrate(&s, 300, 1, 0);  // 3.00 g
-    ASSERT_EQ(scale_sample(&s, 1000, 0, 0), 1);
-    EXPECT_EQ(s.res_value, 333333);  // 333.333 counts/g
-    scale_calibrate(&s, 300, 1, 0);
-    ASSERT_EQ(scale_sample(&s, -1000, 0, 0), 1);
-    EXPECT_EQ(s.res_value, -333333);  // a cell mounted the other way round
-}
-
-TEST(Scale, CalibrateRejectsTooSmallDelta)
-{
-    struct scale s;
-    scale_init(&s);
-    scale_calibrate(&s, 100, 2, 1000);  // 1 g giving only 300 counts
-    scale_sample(&s, 1300, 0, 0);
-    ASSERT_EQ(scale_sample(&s, 1300, 0, 0), 1);
-    EXPECT_EQ(s.op_status, SNP_ERR_CAL_DELTA_TOO_SMALL);
-}
-
-TEST(Scale, CalibrateRejectsDeltaDrownedInNoise)
-{
-    struct scale s;
-    scale_init(&s);
-    scale_calibrate(&s, 10000, 2, 0);
-    scale_sample(&s, 5000, 0, 0);  // mean 5500, but 1000 counts peak to peak
-    ASSERT_EQ(scale_sample(&s, 6000, 0, 0), 1);
-    EXPECT_EQ(s.op_status, SNP_ERR_CAL_DELTA_TOO_SMALL);
-}
-
 TEST(Scale, SaturationAbortsTheAverage)
 {
     struct scale s;
@@ -85,7 +37,7 @@ TEST(Scale, SaturationAbortsTheAverage)
     scale_sample(&s, 5, 0, 0);
     ASSERT_EQ(scale_sample(&s, 0x7FFFFF, 0, 1), 1);
     EXPECT_EQ(s.op_status, SNP_ERR_SATURATED);
-    EXPECT_EQ(s.op, SCALE_OP_NONE);
+    EXPECT_EQ(s.op, 0u);  // no average running
 }
 
 TEST(Scale, LoadMovingDuringTareIsRefused)
@@ -144,43 +96,4 @@ TEST(Scale, StopFlushesThePartialBatch)
     scale_batch_sent(&s);
     scale_sample(&s, 2, 0, 0);
     EXPECT_FALSE(scale_batch_ready(&s));  // not streaming any more
-}
-
-TEST(Scale, AbsurdCountsPerGramIsRefusedNotWrapped)
-{
-    struct scale s;
-    scale_init(&s);
-    scale_calibrate(&s, 1, 1, 0);  // 0.01 g giving 8 million counts: 8e11 x 1000 counts/g
-    ASSERT_EQ(scale_sample(&s, 8000000, 0, 0), 1);
-    EXPECT_EQ(s.op_status, SNP_ERR_OUT_OF_RANGE);
-}
-
-// counts/g x1000 = round(delta x 10^5 / mass_cg), half up on the magnitude, sign kept, refused
-// above 10^9: checked against exact 64-bit arithmetic over the spec's whole mass range.
-TEST(Scale, CountsPerGramIsTheExactlyRoundedQuotient)
-{
-    uint32_t rng = 12345u;
-    auto next = [&rng]() { return rng = rng * 1103515245u + 12345u; };
-    int refused = 0, accepted = 0;
-    for (int i = 0; i < 20000; i++) {
-        uint32_t r = next();
-        uint32_t mass_cg = 1u + (i % 3 == 0 ? (r >> 8) % 2000000u : (r >> 8) % 5000u);
-        int32_t delta = (int32_t)(500u + (next() >> 9) % 8388000u) * ((next() >> 16) & 1u ? 1 : -1);
-        struct scale s;
-        scale_init(&s);
-        ASSERT_EQ(scale_calibrate(&s, mass_cg, 1, 0), SNP_ERR_OK);
-        ASSERT_EQ(scale_sample(&s, delta, 0, 0), 1);
-        uint64_t mag = (uint64_t)(delta < 0 ? -(int64_t)delta : delta);
-        uint64_t want = (mag * 100000u * 2u + mass_cg) / (2u * (uint64_t)mass_cg);  // half up
-        if (want > 1000000000u) {
-            EXPECT_EQ(s.op_status, SNP_ERR_OUT_OF_RANGE) << delta << " / " << mass_cg;
-            refused++;
-        } else {
-            ASSERT_EQ(s.op_status, SNP_ERR_OK) << delta << " / " << mass_cg;
-            EXPECT_EQ(s.res_value, delta < 0 ? -(int32_t)want : (int32_t)want) << delta << " / " << mass_cg;
-            accepted++;
-        }
-    }
-    EXPECT_GT(refused, 100);  // both outcomes exercised
-    EXPECT_GT(accepted, 10000);
 }

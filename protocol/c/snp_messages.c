@@ -3,22 +3,20 @@
 #include "snp_proto.h"
 
 /* The distinct config ranges in wire units: min, max. */
-static const int32_t snp_config_ranges[11][2] SNP_ROM = {
+static const int32_t snp_config_ranges[9][2] SNP_ROM = {
     {0L, 8000L},
     {500L, 2500L},
     {1L, 5000L},
     {-8388608L, 8388607L},
     {-1000000000L, 1000000000L},
-    {-1L, 19L},
     {0L, 60000L},
-    {10L, 10000L},
-    {50L, 10000L},
+    {-1L, 19L},
     {9600L, 1000000L},
     {10L, 80L},
 };
 
 /* Per config key: its range (row of snp_config_ranges) and its default, in wire units. */
-static const uint8_t snp_config_range_of[20] SNP_ROM = {
+static const uint8_t snp_config_range_of[17] SNP_ROM = {
     0, /* SERVO_CAL0_MM */
     1, /* SERVO_CAL0_US */
     0, /* SERVO_CAL1_MM */
@@ -32,15 +30,12 @@ static const uint8_t snp_config_range_of[20] SNP_ROM = {
     0, /* SOFT_MAX_MM */
     3, /* LOADCELL_OFFSET_COUNTS */
     4, /* LOADCELL_COUNTS_PER_G */
-    5, /* HX711_RATE_PIN */
-    6, /* HEARTBEAT_TIMEOUT_S */
-    5, /* VIBRATOR_PIN */
-    7, /* STALE_SAMPLE_TIMEOUT_S */
-    8, /* HEARTBEAT_PERIOD_S */
-    9, /* BAUD_RATE */
-    10, /* HX711_RATE_SPS */
+    5, /* HEARTBEAT_TIMEOUT_S */
+    6, /* VIBRATOR_PIN */
+    7, /* BAUD_RATE */
+    8, /* HX711_RATE_SPS */
 };
-static const int16_t snp_config_defaults[20] SNP_ROM = {
+static const int16_t snp_config_defaults[17] SNP_ROM = {
     0, /* SERVO_CAL0_MM */
     2100, /* SERVO_CAL0_US */
     3556, /* SERVO_CAL1_MM */
@@ -54,11 +49,8 @@ static const int16_t snp_config_defaults[20] SNP_ROM = {
     7112, /* SOFT_MAX_MM */
     0, /* LOADCELL_OFFSET_COUNTS */
     0, /* LOADCELL_COUNTS_PER_G: wider, in snp_config_default */
-    -1, /* HX711_RATE_PIN */
     2000, /* HEARTBEAT_TIMEOUT_S */
     5, /* VIBRATOR_PIN */
-    150, /* STALE_SAMPLE_TIMEOUT_S */
-    500, /* HEARTBEAT_PERIOD_S */
     0, /* BAUD_RATE: wider, in snp_config_default */
     80, /* HX711_RATE_SPS */
 };
@@ -90,11 +82,9 @@ snp_err_t snp_msg_check_len(uint8_t msg_id, uint8_t len)
     case SNP_MSG_SET_APERTURE: return len == SNP_MSG_SET_APERTURE_MIN_LEN ? SNP_ERR_OK : SNP_ERR_BAD_LENGTH;
     case SNP_MSG_SPREAD: return len == SNP_MSG_SPREAD_MIN_LEN ? SNP_ERR_OK : SNP_ERR_BAD_LENGTH;
     case SNP_MSG_STOP: return len == SNP_MSG_STOP_MIN_LEN ? SNP_ERR_OK : SNP_ERR_BAD_LENGTH;
-    case SNP_MSG_GET_STATE: return len == SNP_MSG_GET_STATE_MIN_LEN ? SNP_ERR_OK : SNP_ERR_BAD_LENGTH;
     case SNP_MSG_SCALE_START: return len == SNP_MSG_SCALE_START_MIN_LEN ? SNP_ERR_OK : SNP_ERR_BAD_LENGTH;
     case SNP_MSG_SCALE_STOP: return len == SNP_MSG_SCALE_STOP_MIN_LEN ? SNP_ERR_OK : SNP_ERR_BAD_LENGTH;
     case SNP_MSG_TARE: return len == SNP_MSG_TARE_MIN_LEN ? SNP_ERR_OK : SNP_ERR_BAD_LENGTH;
-    case SNP_MSG_CALIBRATE: return len == SNP_MSG_CALIBRATE_MIN_LEN ? SNP_ERR_OK : SNP_ERR_BAD_LENGTH;
     case SNP_MSG_VIBRATE: return len == SNP_MSG_VIBRATE_MIN_LEN ? SNP_ERR_OK : SNP_ERR_BAD_LENGTH;
     case SNP_MSG_CONFIG_GET: return len == SNP_MSG_CONFIG_GET_MIN_LEN ? SNP_ERR_OK : SNP_ERR_BAD_LENGTH;
     case SNP_MSG_CONFIG_SET: return len == SNP_MSG_CONFIG_SET_MIN_LEN ? SNP_ERR_OK : SNP_ERR_BAD_LENGTH;
@@ -107,14 +97,12 @@ snp_err_t snp_msg_check_len(uint8_t msg_id, uint8_t len)
     case SNP_MSG_ANNOUNCE: return len == SNP_MSG_ANNOUNCE_MIN_LEN ? SNP_ERR_OK : SNP_ERR_BAD_LENGTH;
     case SNP_MSG_IDENTIFY_REPLY: return len == SNP_MSG_IDENTIFY_REPLY_MIN_LEN ? SNP_ERR_OK : SNP_ERR_BAD_LENGTH;
     case SNP_MSG_PONG: return len == SNP_MSG_PONG_MIN_LEN ? SNP_ERR_OK : SNP_ERR_BAD_LENGTH;
-    case SNP_MSG_HEARTBEAT: return len == SNP_MSG_HEARTBEAT_MIN_LEN ? SNP_ERR_OK : SNP_ERR_BAD_LENGTH;
-    case SNP_MSG_STATE_REPLY: return len == SNP_MSG_STATE_REPLY_MIN_LEN ? SNP_ERR_OK : SNP_ERR_BAD_LENGTH;
     case SNP_MSG_MOVE_DONE: return len == SNP_MSG_MOVE_DONE_MIN_LEN ? SNP_ERR_OK : SNP_ERR_BAD_LENGTH;
     case SNP_MSG_SPREAD_PHASE_EVENT: return len == SNP_MSG_SPREAD_PHASE_EVENT_MIN_LEN ? SNP_ERR_OK : SNP_ERR_BAD_LENGTH;
     case SNP_MSG_SPREAD_DONE: return len == SNP_MSG_SPREAD_DONE_MIN_LEN ? SNP_ERR_OK : SNP_ERR_BAD_LENGTH;
     case SNP_MSG_SAMPLE_BATCH: return (len < SNP_MSG_SAMPLE_BATCH_MIN_LEN || len > SNP_MSG_SAMPLE_BATCH_MAX_LEN || (uint8_t)(len - 8u) % 3u) ? SNP_ERR_BAD_LENGTH : SNP_ERR_OK;
     case SNP_MSG_TARE_DONE: return len == SNP_MSG_TARE_DONE_MIN_LEN ? SNP_ERR_OK : SNP_ERR_BAD_LENGTH;
-    case SNP_MSG_CALIBRATE_DONE: return len == SNP_MSG_CALIBRATE_DONE_MIN_LEN ? SNP_ERR_OK : SNP_ERR_BAD_LENGTH;
+    case SNP_MSG_CONFIG_SAVED: return len == SNP_MSG_CONFIG_SAVED_MIN_LEN ? SNP_ERR_OK : SNP_ERR_BAD_LENGTH;
     case SNP_MSG_FAULT: return len == SNP_MSG_FAULT_MIN_LEN ? SNP_ERR_OK : SNP_ERR_BAD_LENGTH;
     case SNP_MSG_CONFIG_VALUE: return len == SNP_MSG_CONFIG_VALUE_MIN_LEN ? SNP_ERR_OK : SNP_ERR_BAD_LENGTH;
     case SNP_MSG_VIBRATE_DONE: return len == SNP_MSG_VIBRATE_DONE_MIN_LEN ? SNP_ERR_OK : SNP_ERR_BAD_LENGTH;
@@ -127,7 +115,6 @@ uint8_t snp_msg_idempotent(uint8_t msg_id)
     switch (msg_id) {
     case SNP_MSG_IDENTIFY:
     case SNP_MSG_PING:
-    case SNP_MSG_GET_STATE:
     case SNP_MSG_CONFIG_GET:
         return 1u;
     default: return 0u;
@@ -301,34 +288,6 @@ snp_err_t snp_read_tare(const uint8_t *p, snp_tare_t *m)
     return SNP_ERR_OK;
 }
 
-uint8_t snp_pack_calibrate(const snp_calibrate_t *m, uint8_t *out)
-{
-    uint8_t n = 0;
-    snp_put_u32(out + n, m->known_mass_g_x100);
-    n += 4u;
-    snp_put_u16(out + n, m->n_samples);
-    n += 2u;
-    return n;
-}
-
-snp_err_t snp_unpack_calibrate(const uint8_t *p, uint8_t len, snp_calibrate_t *m)
-{
-    return len != SNP_MSG_CALIBRATE_MIN_LEN ? SNP_ERR_BAD_LENGTH : snp_read_calibrate(p, m);
-}
-
-snp_err_t snp_read_calibrate(const uint8_t *p, snp_calibrate_t *m)
-{
-    m->known_mass_g_x100 = snp_get_u32(p + 0u);
-    m->n_samples = snp_get_u16(p + 4u);
-    if (m->known_mass_g_x100 < 1UL || m->known_mass_g_x100 > 2000000UL) {
-        return SNP_ERR_OUT_OF_RANGE;
-    }
-    if (m->n_samples < 1UL || m->n_samples > 1000UL) {
-        return SNP_ERR_OUT_OF_RANGE;
-    }
-    return SNP_ERR_OK;
-}
-
 uint8_t snp_pack_vibrate(const snp_vibrate_t *m, uint8_t *out)
 {
     uint8_t n = 0;
@@ -391,9 +350,6 @@ snp_err_t snp_read_config_get(const uint8_t *p, snp_config_get_t *m)
     case 14u:
     case 15u:
     case 16u:
-    case 17u:
-    case 18u:
-    case 19u:
         break;
     default:
         return SNP_ERR_OUT_OF_RANGE;
@@ -438,9 +394,6 @@ snp_err_t snp_read_config_set(const uint8_t *p, snp_config_set_t *m)
     case 14u:
     case 15u:
     case 16u:
-    case 17u:
-    case 18u:
-    case 19u:
         break;
     default:
         return SNP_ERR_OUT_OF_RANGE;
@@ -649,7 +602,7 @@ snp_err_t snp_read_identify_reply(const uint8_t *p, snp_identify_reply_t *m)
     default:
         return SNP_ERR_OUT_OF_RANGE;
     }
-    if (m->capabilities & (uint16_t)~0x3Fu) {
+    if (m->capabilities & (uint16_t)~0x2Fu) {
         return SNP_ERR_OUT_OF_RANGE;
     }
     if (m->reset_flags & (uint8_t)~0xFu) {
@@ -667,6 +620,18 @@ uint8_t snp_pack_pong(const snp_pong_t *m, uint8_t *out)
     n += 2u;
     snp_put_u32(out + n, m->t_us);
     n += 4u;
+    snp_put_u8(out + n, m->state);
+    n += 1u;
+    snp_put_u16(out + n, m->faults);
+    n += 2u;
+    snp_put_u16(out + n, m->aperture_mm_x100);
+    n += 2u;
+    snp_put_u16(out + n, m->target_mm_x100);
+    n += 2u;
+    snp_put_u16(out + n, m->pulse_us);
+    n += 2u;
+    snp_put_u8(out + n, m->streaming);
+    n += 1u;
     return n;
 }
 
@@ -680,37 +645,12 @@ snp_err_t snp_read_pong(const uint8_t *p, snp_pong_t *m)
     m->re_seq = snp_get_u8(p + 0u);
     m->token = snp_get_u16(p + 1u);
     m->t_us = snp_get_u32(p + 3u);
-    return SNP_ERR_OK;
-}
-
-uint8_t snp_pack_heartbeat(const snp_heartbeat_t *m, uint8_t *out)
-{
-    uint8_t n = 0;
-    snp_put_u32(out + n, m->t_us);
-    n += 4u;
-    snp_put_u8(out + n, m->state);
-    n += 1u;
-    snp_put_u16(out + n, m->faults);
-    n += 2u;
-    snp_put_u16(out + n, m->aperture_mm_x100);
-    n += 2u;
-    snp_put_u8(out + n, m->streaming);
-    n += 1u;
-    return n;
-}
-
-snp_err_t snp_unpack_heartbeat(const uint8_t *p, uint8_t len, snp_heartbeat_t *m)
-{
-    return len != SNP_MSG_HEARTBEAT_MIN_LEN ? SNP_ERR_BAD_LENGTH : snp_read_heartbeat(p, m);
-}
-
-snp_err_t snp_read_heartbeat(const uint8_t *p, snp_heartbeat_t *m)
-{
-    m->t_us = snp_get_u32(p + 0u);
-    m->state = snp_get_u8(p + 4u);
-    m->faults = snp_get_u16(p + 5u);
-    m->aperture_mm_x100 = snp_get_u16(p + 7u);
-    m->streaming = snp_get_u8(p + 9u);
+    m->state = snp_get_u8(p + 7u);
+    m->faults = snp_get_u16(p + 8u);
+    m->aperture_mm_x100 = snp_get_u16(p + 10u);
+    m->target_mm_x100 = snp_get_u16(p + 12u);
+    m->pulse_us = snp_get_u16(p + 14u);
+    m->streaming = snp_get_u8(p + 16u);
     switch (m->state) {
     case 0u:
     case 1u:
@@ -724,58 +664,6 @@ snp_err_t snp_read_heartbeat(const uint8_t *p, snp_heartbeat_t *m)
         return SNP_ERR_OUT_OF_RANGE;
     }
     if (m->faults & (uint16_t)~0xFFFu) {
-        return SNP_ERR_OUT_OF_RANGE;
-    }
-    if (m->aperture_mm_x100 > 8000UL) {
-        return SNP_ERR_OUT_OF_RANGE;
-    }
-    if (m->streaming > 1UL) {
-        return SNP_ERR_OUT_OF_RANGE;
-    }
-    return SNP_ERR_OK;
-}
-
-uint8_t snp_pack_state_reply(const snp_state_reply_t *m, uint8_t *out)
-{
-    uint8_t n = 0;
-    snp_put_u8(out + n, m->re_seq);
-    n += 1u;
-    snp_put_u8(out + n, m->state);
-    n += 1u;
-    snp_put_u16(out + n, m->aperture_mm_x100);
-    n += 2u;
-    snp_put_u16(out + n, m->target_mm_x100);
-    n += 2u;
-    snp_put_u16(out + n, m->pulse_us);
-    n += 2u;
-    snp_put_u16(out + n, m->faults);
-    n += 2u;
-    return n;
-}
-
-snp_err_t snp_unpack_state_reply(const uint8_t *p, uint8_t len, snp_state_reply_t *m)
-{
-    return len != SNP_MSG_STATE_REPLY_MIN_LEN ? SNP_ERR_BAD_LENGTH : snp_read_state_reply(p, m);
-}
-
-snp_err_t snp_read_state_reply(const uint8_t *p, snp_state_reply_t *m)
-{
-    m->re_seq = snp_get_u8(p + 0u);
-    m->state = snp_get_u8(p + 1u);
-    m->aperture_mm_x100 = snp_get_u16(p + 2u);
-    m->target_mm_x100 = snp_get_u16(p + 4u);
-    m->pulse_us = snp_get_u16(p + 6u);
-    m->faults = snp_get_u16(p + 8u);
-    switch (m->state) {
-    case 0u:
-    case 1u:
-    case 2u:
-    case 3u:
-    case 4u:
-    case 5u:
-    case 6u:
-        break;
-    default:
         return SNP_ERR_OUT_OF_RANGE;
     }
     if (m->aperture_mm_x100 > 8000UL) {
@@ -784,10 +672,7 @@ snp_err_t snp_read_state_reply(const uint8_t *p, snp_state_reply_t *m)
     if (m->target_mm_x100 > 8000UL) {
         return SNP_ERR_OUT_OF_RANGE;
     }
-    if (m->pulse_us > 3000UL) {
-        return SNP_ERR_OUT_OF_RANGE;
-    }
-    if (m->faults & (uint16_t)~0xFFFu) {
+    if (m->streaming > 1UL) {
         return SNP_ERR_OUT_OF_RANGE;
     }
     return SNP_ERR_OK;
@@ -950,8 +835,6 @@ uint8_t snp_pack_tare_done(const snp_tare_done_t *m, uint8_t *out)
     n += 1u;
     snp_put_i32(out + n, m->offset_counts);
     n += 4u;
-    snp_put_u16(out + n, m->noise_counts);
-    n += 2u;
     snp_put_u16(out + n, m->n_samples);
     n += 2u;
     return n;
@@ -966,58 +849,6 @@ snp_err_t snp_read_tare_done(const uint8_t *p, snp_tare_done_t *m)
 {
     m->status = snp_get_u8(p + 0u);
     m->offset_counts = snp_get_i32(p + 1u);
-    m->noise_counts = snp_get_u16(p + 5u);
-    m->n_samples = snp_get_u16(p + 7u);
-    switch (m->status) {
-    case 0u:
-    case 1u:
-    case 2u:
-    case 3u:
-    case 4u:
-    case 5u:
-    case 6u:
-    case 7u:
-    case 8u:
-    case 9u:
-    case 10u:
-    case 11u:
-    case 12u:
-    case 13u:
-    case 14u:
-    case 15u:
-    case 16u:
-    case 17u:
-        break;
-    default:
-        return SNP_ERR_OUT_OF_RANGE;
-    }
-    if (m->offset_counts < -8388608L || m->offset_counts > 8388607L) {
-        return SNP_ERR_OUT_OF_RANGE;
-    }
-    return SNP_ERR_OK;
-}
-
-uint8_t snp_pack_calibrate_done(const snp_calibrate_done_t *m, uint8_t *out)
-{
-    uint8_t n = 0;
-    snp_put_u8(out + n, m->status);
-    n += 1u;
-    snp_put_i32(out + n, m->counts_per_g_x1000);
-    n += 4u;
-    snp_put_u16(out + n, m->n_samples);
-    n += 2u;
-    return n;
-}
-
-snp_err_t snp_unpack_calibrate_done(const uint8_t *p, uint8_t len, snp_calibrate_done_t *m)
-{
-    return len != SNP_MSG_CALIBRATE_DONE_MIN_LEN ? SNP_ERR_BAD_LENGTH : snp_read_calibrate_done(p, m);
-}
-
-snp_err_t snp_read_calibrate_done(const uint8_t *p, snp_calibrate_done_t *m)
-{
-    m->status = snp_get_u8(p + 0u);
-    m->counts_per_g_x1000 = snp_get_i32(p + 1u);
     m->n_samples = snp_get_u16(p + 5u);
     switch (m->status) {
     case 0u:
@@ -1042,7 +873,7 @@ snp_err_t snp_read_calibrate_done(const uint8_t *p, snp_calibrate_done_t *m)
     default:
         return SNP_ERR_OUT_OF_RANGE;
     }
-    if (m->counts_per_g_x1000 < -1000000000L || m->counts_per_g_x1000 > 1000000000L) {
+    if (m->offset_counts < -8388608L || m->offset_counts > 8388607L) {
         return SNP_ERR_OUT_OF_RANGE;
     }
     return SNP_ERR_OK;
@@ -1142,9 +973,6 @@ snp_err_t snp_read_config_value(const uint8_t *p, snp_config_value_t *m)
     case 14u:
     case 15u:
     case 16u:
-    case 17u:
-    case 18u:
-    case 19u:
         break;
     default:
         return SNP_ERR_OUT_OF_RANGE;

@@ -9,8 +9,8 @@
 extern "C" {
 #endif
 
-#define SNP_PROTOCOL_VERSION 1u
-#define SNP_SCHEMA_HASH 0x3E224E71UL
+#define SNP_PROTOCOL_VERSION 2u
+#define SNP_SCHEMA_HASH 0x8E1463D9UL
 #define SNP_MAX_WIRE_BYTES 64u
 #define SNP_MAX_PAYLOAD 58u
 #define SNP_WINDOW_FRAMES 4u
@@ -26,14 +26,14 @@ extern "C" {
 #define SNP_ERR_UNKNOWN_MSG 5u /* CRC-valid frame with an unknown message id */
 #define SNP_ERR_BAD_LENGTH 6u /* payload length does not match the message */
 #define SNP_ERR_OUT_OF_RANGE 7u /* a field outside its range (also soft limits, unknown config key) */
-#define SNP_ERR_BUSY 8u /* a conflicting operation is running (e.g. tare during calibrate) */
+#define SNP_ERR_BUSY 8u /* a conflicting operation is running (e.g. a second tare) */
 #define SNP_ERR_FAULTED 9u /* a latched fault blocks the command; clear_fault first */
 #define SNP_ERR_DUPLICATE 10u /* reserved: duplicates are answered with ack(duplicate=1), never with this NAK */
 #define SNP_ERR_SEQ_GAP 11u /* transport: seq ahead of expected_seq; go-back-N */
 #define SNP_ERR_BAD_STATE 12u /* the command is invalid in the current state (executed in order, refused) */
 #define SNP_ERR_NOT_SUPPORTED 13u /* this board lacks the capability */
 #define SNP_ERR_BAD_DIRECTION 14u /* host-side decoder only: a message of the other direction */
-#define SNP_ERR_CAL_DELTA_TOO_SMALL 15u /* calibrate: the known mass moved the reading too little or with the wrong sign */
+#define SNP_ERR_CAL_DELTA_TOO_SMALL 15u /* not sent by the board since protocol 2 (calibration is computed on the host, which reports this check) */
 #define SNP_ERR_SATURATED 16u /* the HX711 saturated during an average */
 #define SNP_ERR_NOT_SYNCED 17u /* no identify since boot: nothing executed; the host must handshake (not cumulative) */
 
@@ -69,14 +69,14 @@ extern "C" {
 
 /* enum fault_code */
 #define SNP_FAULT_CODE_HX711_NOT_READY 0u /* no data-ready for 2 sample periods; clears on the next sample */
-#define SNP_FAULT_CODE_HX711_UNPLUGGED 1u /* no data-ready for STALE_SAMPLE_TIMEOUT_S (after wake-up settling) */
+#define SNP_FAULT_CODE_HX711_UNPLUGGED 1u /* no data-ready for 150 ms (at least 1.5 sample periods) after wake-up settling */
 #define SNP_FAULT_CODE_HX711_DESYNC 2u /* DOUT still low after the gain pulses three reads in a row (a single desync is recovered by a power cycle and reported non-latched) */
 #define SNP_FAULT_CODE_HX711_SATURATED 3u /* a sample at the 24-bit limit */
 #define SNP_FAULT_CODE_STALE_SAMPLE 4u /* gap between consecutive samples > 1.5 periods (detail = gap in us), or observed rate over 32 samples off by > 25 % (detail = mean period in us) */
 #define SNP_FAULT_CODE_LIMIT_HIT 5u /* a command or motion reached a soft limit or pulse limit */
 #define SNP_FAULT_CODE_WATCHDOG_RESET 6u /* latched at boot from MCUSR.WDRF */
 #define SNP_FAULT_CODE_BROWNOUT_RESET 7u /* latched at boot from MCUSR.BORF */
-#define SNP_FAULT_CODE_HEARTBEAT_LOSS 8u /* no ping from the host within HEARTBEAT_TIMEOUT_S: safe state */
+#define SNP_FAULT_CODE_HEARTBEAT_LOSS 8u /* no valid frame (the host pings) within HEARTBEAT_TIMEOUT_S: safe state */
 #define SNP_FAULT_CODE_STALL 9u /* the gripper did not reach its target in time */
 #define SNP_FAULT_CODE_CONFIG_CORRUPT 10u /* EEPROM config bad (detail 1 = bad CRC, 2 = old layout: latched); 3 = blank EEPROM, defaults loaded, sent with latched = 0 */
 #define SNP_FAULT_CODE_RX_OVERFLOW 11u /* the board's receive buffer overflowed */
@@ -95,13 +95,10 @@ extern "C" {
 #define SNP_CONFIG_KEY_SOFT_MAX_MM 10u
 #define SNP_CONFIG_KEY_LOADCELL_OFFSET_COUNTS 11u
 #define SNP_CONFIG_KEY_LOADCELL_COUNTS_PER_G 12u
-#define SNP_CONFIG_KEY_HX711_RATE_PIN 13u /* -1: RATE is hard-wired */
-#define SNP_CONFIG_KEY_HEARTBEAT_TIMEOUT_S 14u /* 0 disables host-loss detection */
-#define SNP_CONFIG_KEY_VIBRATOR_PIN 15u /* -1: no vibrator */
-#define SNP_CONFIG_KEY_STALE_SAMPLE_TIMEOUT_S 16u /* no data-ready for this long: HX711_UNPLUGGED (the firmware enforces >= 1.5 sample periods) */
-#define SNP_CONFIG_KEY_HEARTBEAT_PERIOD_S 17u
-#define SNP_CONFIG_KEY_BAUD_RATE 18u
-#define SNP_CONFIG_KEY_HX711_RATE_SPS 19u /* the rate the RATE pin is wired to when HX711_RATE_PIN = -1; only 10 or 80 are meaningful */
+#define SNP_CONFIG_KEY_HEARTBEAT_TIMEOUT_S 13u /* 0 disables host-loss detection */
+#define SNP_CONFIG_KEY_VIBRATOR_PIN 14u /* -1: no vibrator */
+#define SNP_CONFIG_KEY_BAUD_RATE 15u
+#define SNP_CONFIG_KEY_HX711_RATE_SPS 16u /* the rate the HX711 board's RATE pin is wired for (10 or 80): the boot rate the firmware checks the observed rate against (scale_start's rate says it for a session) */
 
 typedef uint8_t snp_err_t; /* one of SNP_ERR_* */
 
@@ -110,7 +107,6 @@ typedef uint8_t snp_err_t; /* one of SNP_ERR_* */
 #define SNP_CAPABILITY_HX711 (1u << 1)
 #define SNP_CAPABILITY_VIBRATOR (1u << 2)
 #define SNP_CAPABILITY_EEPROM_CONFIG (1u << 3)
-#define SNP_CAPABILITY_HX711_RATE_PIN (1u << 4)
 #define SNP_CAPABILITY_SPREAD (1u << 5)
 
 /* bitset reset_flags */
@@ -124,7 +120,7 @@ typedef uint8_t snp_err_t; /* one of SNP_ERR_* */
 #define SNP_FAULT_LATCHING_MASK 0x07C6u
 #define SNP_FAULT_ALL_MASK 0x0FFFu
 
-#define SNP_CONFIG_KEY_COUNT 20u
+#define SNP_CONFIG_KEY_COUNT 17u
 /* Range check of a config value in the key's wire units: SNP_ERR_OK or SNP_ERR_OUT_OF_RANGE. */
 snp_err_t snp_config_check(uint8_t key, int32_t value);
 /* Default wire value of a key (0 for an unknown key). */
@@ -142,7 +138,7 @@ uint8_t snp_msg_resync(uint8_t msg_id);
 #define SNP_MSG_IDENTIFY_MIN_LEN 0u
 #define SNP_MSG_IDENTIFY_MAX_LEN 0u
 
-/* ping: host_to_board, reply pong. Host heartbeat; the board faults HEARTBEAT_LOSS when none arrives within HEARTBEAT_TIMEOUT_S. */
+/* ping: host_to_board, reply pong. Host heartbeat and state query: the board faults HEARTBEAT_LOSS when no frame arrives within HEARTBEAT_TIMEOUT_S; pong carries the board's time, gripper state and faults (the host's view of board liveness). */
 #define SNP_MSG_PING 2u
 #define SNP_MSG_PING_MIN_LEN 2u
 #define SNP_MSG_PING_MAX_LEN 2u
@@ -194,13 +190,8 @@ snp_err_t snp_read_spread(const uint8_t *p, snp_spread_t *m);
 #define SNP_MSG_STOP_MIN_LEN 0u
 #define SNP_MSG_STOP_MAX_LEN 0u
 
-/* get_state: host_to_board, reply state_reply */
-#define SNP_MSG_GET_STATE 6u
-#define SNP_MSG_GET_STATE_MIN_LEN 0u
-#define SNP_MSG_GET_STATE_MAX_LEN 0u
-
 /* scale_start: host_to_board, reply ack */
-#define SNP_MSG_SCALE_START 7u
+#define SNP_MSG_SCALE_START 6u
 #define SNP_MSG_SCALE_START_MIN_LEN 3u
 #define SNP_MSG_SCALE_START_MAX_LEN 3u
 typedef struct {
@@ -216,12 +207,12 @@ snp_err_t snp_unpack_scale_start(const uint8_t *p, uint8_t len, snp_scale_start_
 snp_err_t snp_read_scale_start(const uint8_t *p, snp_scale_start_t *m);
 
 /* scale_stop: host_to_board, reply ack */
-#define SNP_MSG_SCALE_STOP 8u
+#define SNP_MSG_SCALE_STOP 7u
 #define SNP_MSG_SCALE_STOP_MIN_LEN 0u
 #define SNP_MSG_SCALE_STOP_MAX_LEN 0u
 
-/* tare: host_to_board, reply ack. Average n_samples; tare_done carries the new offset (also stored in LOADCELL_OFFSET_COUNTS). */
-#define SNP_MSG_TARE 9u
+/* tare: host_to_board, reply ack. Average n_samples; tare_done carries the new offset (also stored in LOADCELL_OFFSET_COUNTS, RAM: config_save persists it). */
+#define SNP_MSG_TARE 8u
 #define SNP_MSG_TARE_MIN_LEN 2u
 #define SNP_MSG_TARE_MAX_LEN 2u
 typedef struct {
@@ -234,23 +225,8 @@ snp_err_t snp_unpack_tare(const uint8_t *p, uint8_t len, snp_tare_t *m);
 /* The same without the length test, for a caller that made it (SNP_MSG_*_MIN_LEN). */
 snp_err_t snp_read_tare(const uint8_t *p, snp_tare_t *m);
 
-/* calibrate: host_to_board, reply ack. With known_mass_g on the tared scale: counts per gram; calibrate_done follows. */
-#define SNP_MSG_CALIBRATE 10u
-#define SNP_MSG_CALIBRATE_MIN_LEN 6u
-#define SNP_MSG_CALIBRATE_MAX_LEN 6u
-typedef struct {
-    uint32_t known_mass_g_x100; /* g x100, [1, 2000000] */
-    uint16_t n_samples; /* [1, 1000] */
-} snp_calibrate_t;
-/* Writes the payload (<= SNP_MAX_PAYLOAD bytes) to out; returns its length. */
-uint8_t snp_pack_calibrate(const snp_calibrate_t *m, uint8_t *out);
-/* Checks length and ranges; SNP_ERR_OK or the NAK code. */
-snp_err_t snp_unpack_calibrate(const uint8_t *p, uint8_t len, snp_calibrate_t *m);
-/* The same without the length test, for a caller that made it (SNP_MSG_*_MIN_LEN). */
-snp_err_t snp_read_calibrate(const uint8_t *p, snp_calibrate_t *m);
-
 /* vibrate: host_to_board, reply ack */
-#define SNP_MSG_VIBRATE 11u
+#define SNP_MSG_VIBRATE 9u
 #define SNP_MSG_VIBRATE_MIN_LEN 3u
 #define SNP_MSG_VIBRATE_MAX_LEN 3u
 typedef struct {
@@ -265,7 +241,7 @@ snp_err_t snp_unpack_vibrate(const uint8_t *p, uint8_t len, snp_vibrate_t *m);
 snp_err_t snp_read_vibrate(const uint8_t *p, snp_vibrate_t *m);
 
 /* config_get: host_to_board, reply config_value */
-#define SNP_MSG_CONFIG_GET 12u
+#define SNP_MSG_CONFIG_GET 10u
 #define SNP_MSG_CONFIG_GET_MIN_LEN 1u
 #define SNP_MSG_CONFIG_GET_MAX_LEN 1u
 typedef struct {
@@ -279,7 +255,7 @@ snp_err_t snp_unpack_config_get(const uint8_t *p, uint8_t len, snp_config_get_t 
 snp_err_t snp_read_config_get(const uint8_t *p, snp_config_get_t *m);
 
 /* config_set: host_to_board, reply config_value. Sets RAM config; value in the key's unit (scaled per key). Reply echoes the stored value. */
-#define SNP_MSG_CONFIG_SET 13u
+#define SNP_MSG_CONFIG_SET 11u
 #define SNP_MSG_CONFIG_SET_MIN_LEN 5u
 #define SNP_MSG_CONFIG_SET_MAX_LEN 5u
 typedef struct {
@@ -293,18 +269,18 @@ snp_err_t snp_unpack_config_set(const uint8_t *p, uint8_t len, snp_config_set_t 
 /* The same without the length test, for a caller that made it (SNP_MSG_*_MIN_LEN). */
 snp_err_t snp_read_config_set(const uint8_t *p, snp_config_set_t *m);
 
-/* config_save: host_to_board, reply ack. Persist RAM config to EEPROM. */
-#define SNP_MSG_CONFIG_SAVE 14u
+/* config_save: host_to_board, reply ack. Persist RAM config to EEPROM (acked at start; config_saved follows when the image and its CRC are in EEPROM). */
+#define SNP_MSG_CONFIG_SAVE 12u
 #define SNP_MSG_CONFIG_SAVE_MIN_LEN 0u
 #define SNP_MSG_CONFIG_SAVE_MAX_LEN 0u
 
 /* config_reset: host_to_board, reply ack. Load defaults into RAM config. */
-#define SNP_MSG_CONFIG_RESET 15u
+#define SNP_MSG_CONFIG_RESET 13u
 #define SNP_MSG_CONFIG_RESET_MIN_LEN 0u
 #define SNP_MSG_CONFIG_RESET_MAX_LEN 0u
 
 /* clear_fault: host_to_board, reply ack. Clear latched faults in mask; NAK FAULTED if a cause persists. */
-#define SNP_MSG_CLEAR_FAULT 16u
+#define SNP_MSG_CLEAR_FAULT 14u
 #define SNP_MSG_CLEAR_FAULT_MIN_LEN 2u
 #define SNP_MSG_CLEAR_FAULT_MAX_LEN 2u
 typedef struct {
@@ -318,7 +294,7 @@ snp_err_t snp_unpack_clear_fault(const uint8_t *p, uint8_t len, snp_clear_fault_
 snp_err_t snp_read_clear_fault(const uint8_t *p, snp_clear_fault_t *m);
 
 /* scale_power: host_to_board, reply ack. on=0 powers the HX711 down (SCK high > 60 us); on=1 wakes it (4 periods of settling before the first sample). */
-#define SNP_MSG_SCALE_POWER 17u
+#define SNP_MSG_SCALE_POWER 15u
 #define SNP_MSG_SCALE_POWER_MIN_LEN 1u
 #define SNP_MSG_SCALE_POWER_MAX_LEN 1u
 typedef struct {
@@ -401,14 +377,20 @@ snp_err_t snp_unpack_identify_reply(const uint8_t *p, uint8_t len, snp_identify_
 /* The same without the length test, for a caller that made it (SNP_MSG_*_MIN_LEN). */
 snp_err_t snp_read_identify_reply(const uint8_t *p, snp_identify_reply_t *m);
 
-/* pong: board_to_host */
+/* pong: board_to_host. Reply to ping: t_us is the board time at send; state, faults, aperture, target and servo pulse as at send (the board's heartbeat: the host pings every period). */
 #define SNP_MSG_PONG 132u
-#define SNP_MSG_PONG_MIN_LEN 7u
-#define SNP_MSG_PONG_MAX_LEN 7u
+#define SNP_MSG_PONG_MIN_LEN 17u
+#define SNP_MSG_PONG_MAX_LEN 17u
 typedef struct {
     uint8_t re_seq;
     uint16_t token;
     uint32_t t_us; /* us */
+    uint8_t state; /* enum gripper_state */
+    uint16_t faults; /* bits fault_code */
+    uint16_t aperture_mm_x100; /* mm x100, [0, 8000] */
+    uint16_t target_mm_x100; /* mm x100, [0, 8000] */
+    uint16_t pulse_us; /* us */
+    uint8_t streaming; /* [0, 1] */
 } snp_pong_t;
 /* Writes the payload (<= SNP_MAX_PAYLOAD bytes) to out; returns its length. */
 uint8_t snp_pack_pong(const snp_pong_t *m, uint8_t *out);
@@ -416,43 +398,6 @@ uint8_t snp_pack_pong(const snp_pong_t *m, uint8_t *out);
 snp_err_t snp_unpack_pong(const uint8_t *p, uint8_t len, snp_pong_t *m);
 /* The same without the length test, for a caller that made it (SNP_MSG_*_MIN_LEN). */
 snp_err_t snp_read_pong(const uint8_t *p, snp_pong_t *m);
-
-/* heartbeat: board_to_host. Every HEARTBEAT_PERIOD_S; lets the host detect board loss. */
-#define SNP_MSG_HEARTBEAT 133u
-#define SNP_MSG_HEARTBEAT_MIN_LEN 10u
-#define SNP_MSG_HEARTBEAT_MAX_LEN 10u
-typedef struct {
-    uint32_t t_us; /* us */
-    uint8_t state; /* enum gripper_state */
-    uint16_t faults; /* bits fault_code */
-    uint16_t aperture_mm_x100; /* mm x100, [0, 8000] */
-    uint8_t streaming; /* [0, 1] */
-} snp_heartbeat_t;
-/* Writes the payload (<= SNP_MAX_PAYLOAD bytes) to out; returns its length. */
-uint8_t snp_pack_heartbeat(const snp_heartbeat_t *m, uint8_t *out);
-/* Checks length and ranges; SNP_ERR_OK or the NAK code. */
-snp_err_t snp_unpack_heartbeat(const uint8_t *p, uint8_t len, snp_heartbeat_t *m);
-/* The same without the length test, for a caller that made it (SNP_MSG_*_MIN_LEN). */
-snp_err_t snp_read_heartbeat(const uint8_t *p, snp_heartbeat_t *m);
-
-/* state_reply: board_to_host */
-#define SNP_MSG_STATE_REPLY 134u
-#define SNP_MSG_STATE_REPLY_MIN_LEN 10u
-#define SNP_MSG_STATE_REPLY_MAX_LEN 10u
-typedef struct {
-    uint8_t re_seq;
-    uint8_t state; /* enum gripper_state */
-    uint16_t aperture_mm_x100; /* mm x100, [0, 8000] */
-    uint16_t target_mm_x100; /* mm x100, [0, 8000] */
-    uint16_t pulse_us; /* us, [0, 3000] */
-    uint16_t faults; /* bits fault_code */
-} snp_state_reply_t;
-/* Writes the payload (<= SNP_MAX_PAYLOAD bytes) to out; returns its length. */
-uint8_t snp_pack_state_reply(const snp_state_reply_t *m, uint8_t *out);
-/* Checks length and ranges; SNP_ERR_OK or the NAK code. */
-snp_err_t snp_unpack_state_reply(const uint8_t *p, uint8_t len, snp_state_reply_t *m);
-/* The same without the length test, for a caller that made it (SNP_MSG_*_MIN_LEN). */
-snp_err_t snp_read_state_reply(const uint8_t *p, snp_state_reply_t *m);
 
 /* move_done: board_to_host */
 #define SNP_MSG_MOVE_DONE 135u
@@ -522,14 +467,13 @@ uint8_t snp_pack_sample_batch(const snp_sample_batch_t *m, uint8_t *out);
 /* Checks length and ranges; SNP_ERR_OK or the NAK code. */
 snp_err_t snp_unpack_sample_batch(const uint8_t *p, uint8_t len, snp_sample_batch_t *m);
 
-/* tare_done: board_to_host. status OK, or why the average failed (FAULTED, SATURATED, BAD_STATE); tare does not write EEPROM. */
+/* tare_done: board_to_host. status OK, or why the average failed (FAULTED, SATURATED, OUT_OF_RANGE: the load moved, BAD_STATE); tare does not write EEPROM. */
 #define SNP_MSG_TARE_DONE 139u
-#define SNP_MSG_TARE_DONE_MIN_LEN 9u
-#define SNP_MSG_TARE_DONE_MAX_LEN 9u
+#define SNP_MSG_TARE_DONE_MIN_LEN 7u
+#define SNP_MSG_TARE_DONE_MAX_LEN 7u
 typedef struct {
     uint8_t status; /* enum error_code */
     int32_t offset_counts; /* counts, [-8388608, 8388607] */
-    uint16_t noise_counts; /* counts */
     uint16_t n_samples;
 } snp_tare_done_t;
 /* Writes the payload (<= SNP_MAX_PAYLOAD bytes) to out; returns its length. */
@@ -539,21 +483,10 @@ snp_err_t snp_unpack_tare_done(const uint8_t *p, uint8_t len, snp_tare_done_t *m
 /* The same without the length test, for a caller that made it (SNP_MSG_*_MIN_LEN). */
 snp_err_t snp_read_tare_done(const uint8_t *p, snp_tare_done_t *m);
 
-/* calibrate_done: board_to_host. status OK (offset and counts/g persisted to EEPROM before this is sent), CAL_DELTA_TOO_SMALL, FAULTED or SATURATED. */
-#define SNP_MSG_CALIBRATE_DONE 140u
-#define SNP_MSG_CALIBRATE_DONE_MIN_LEN 7u
-#define SNP_MSG_CALIBRATE_DONE_MAX_LEN 7u
-typedef struct {
-    uint8_t status; /* enum error_code */
-    int32_t counts_per_g_x1000; /* counts/g x1000, [-1000000000, 1000000000] */
-    uint16_t n_samples;
-} snp_calibrate_done_t;
-/* Writes the payload (<= SNP_MAX_PAYLOAD bytes) to out; returns its length. */
-uint8_t snp_pack_calibrate_done(const snp_calibrate_done_t *m, uint8_t *out);
-/* Checks length and ranges; SNP_ERR_OK or the NAK code. */
-snp_err_t snp_unpack_calibrate_done(const uint8_t *p, uint8_t len, snp_calibrate_done_t *m);
-/* The same without the length test, for a caller that made it (SNP_MSG_*_MIN_LEN). */
-snp_err_t snp_read_calibrate_done(const uint8_t *p, snp_calibrate_done_t *m);
+/* config_saved: board_to_host. The EEPROM holds the image of the last config_save (its CRC written last). Sent once per config_save; the host's scale calibration waits for it. */
+#define SNP_MSG_CONFIG_SAVED 140u
+#define SNP_MSG_CONFIG_SAVED_MIN_LEN 0u
+#define SNP_MSG_CONFIG_SAVED_MAX_LEN 0u
 
 /* fault: board_to_host. Raised on entry to a fault; faults is the full current mask. */
 #define SNP_MSG_FAULT 141u

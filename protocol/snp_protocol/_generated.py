@@ -9,8 +9,8 @@ from typing import ClassVar
 
 from snp_protocol.schema import ConfigKeyInfo, FieldSpec, Message
 
-PROTOCOL_VERSION = 1
-SCHEMA_HASH = 0x3E224E71
+PROTOCOL_VERSION = 2
+SCHEMA_HASH = 0x8E1463D9
 MAX_WIRE_BYTES = 64
 MAX_PAYLOAD_BYTES = 58
 WINDOW_FRAMES = 4
@@ -27,14 +27,14 @@ class ErrorCode(IntEnum):
     UNKNOWN_MSG = 5  # CRC-valid frame with an unknown message id
     BAD_LENGTH = 6  # payload length does not match the message
     OUT_OF_RANGE = 7  # a field outside its range (also soft limits, unknown config key)
-    BUSY = 8  # a conflicting operation is running (e.g. tare during calibrate)
+    BUSY = 8  # a conflicting operation is running (e.g. a second tare)
     FAULTED = 9  # a latched fault blocks the command; clear_fault first
     DUPLICATE = 10  # reserved: duplicates are answered with ack(duplicate=1), never with this NAK
     SEQ_GAP = 11  # transport: seq ahead of expected_seq; go-back-N
     BAD_STATE = 12  # the command is invalid in the current state (executed in order, refused)
     NOT_SUPPORTED = 13  # this board lacks the capability
     BAD_DIRECTION = 14  # host-side decoder only: a message of the other direction
-    CAL_DELTA_TOO_SMALL = 15  # calibrate: the known mass moved the reading too little or with the wrong sign
+    CAL_DELTA_TOO_SMALL = 15  # not sent by the board since protocol 2 (calibration is computed on the host, which reports this check)
     SATURATED = 16  # the HX711 saturated during an average
     NOT_SYNCED = 17  # no identify since boot: nothing executed; the host must handshake (not cumulative)
 
@@ -76,14 +76,14 @@ class BoardType(IntEnum):
 
 class FaultCode(IntEnum):
     HX711_NOT_READY = 0  # no data-ready for 2 sample periods; clears on the next sample
-    HX711_UNPLUGGED = 1  # no data-ready for STALE_SAMPLE_TIMEOUT_S (after wake-up settling)
+    HX711_UNPLUGGED = 1  # no data-ready for 150 ms (at least 1.5 sample periods) after wake-up settling
     HX711_DESYNC = 2  # DOUT still low after the gain pulses three reads in a row (a single desync is recovered by a power cycle and reported non-latched)
     HX711_SATURATED = 3  # a sample at the 24-bit limit
     STALE_SAMPLE = 4  # gap between consecutive samples > 1.5 periods (detail = gap in us), or observed rate over 32 samples off by > 25 % (detail = mean period in us)
     LIMIT_HIT = 5  # a command or motion reached a soft limit or pulse limit
     WATCHDOG_RESET = 6  # latched at boot from MCUSR.WDRF
     BROWNOUT_RESET = 7  # latched at boot from MCUSR.BORF
-    HEARTBEAT_LOSS = 8  # no ping from the host within HEARTBEAT_TIMEOUT_S: safe state
+    HEARTBEAT_LOSS = 8  # no valid frame (the host pings) within HEARTBEAT_TIMEOUT_S: safe state
     STALL = 9  # the gripper did not reach its target in time
     CONFIG_CORRUPT = 10  # EEPROM config bad (detail 1 = bad CRC, 2 = old layout: latched); 3 = blank EEPROM, defaults loaded, sent with latched = 0
     RX_OVERFLOW = 11  # the board's receive buffer overflowed
@@ -103,13 +103,10 @@ class ConfigKey(IntEnum):
     SOFT_MAX_MM = 10
     LOADCELL_OFFSET_COUNTS = 11
     LOADCELL_COUNTS_PER_G = 12
-    HX711_RATE_PIN = 13  # -1: RATE is hard-wired
-    HEARTBEAT_TIMEOUT_S = 14  # 0 disables host-loss detection
-    VIBRATOR_PIN = 15  # -1: no vibrator
-    STALE_SAMPLE_TIMEOUT_S = 16  # no data-ready for this long: HX711_UNPLUGGED (the firmware enforces >= 1.5 sample periods)
-    HEARTBEAT_PERIOD_S = 17
-    BAUD_RATE = 18
-    HX711_RATE_SPS = 19  # the rate the RATE pin is wired to when HX711_RATE_PIN = -1; only 10 or 80 are meaningful
+    HEARTBEAT_TIMEOUT_S = 13  # 0 disables host-loss detection
+    VIBRATOR_PIN = 14  # -1: no vibrator
+    BAUD_RATE = 15
+    HX711_RATE_SPS = 16  # the rate the HX711 board's RATE pin is wired for (10 or 80): the boot rate the firmware checks the observed rate against (scale_start's rate says it for a session)
 
 
 class Capability(IntFlag):
@@ -117,7 +114,6 @@ class Capability(IntFlag):
     HX711 = 1 << 1
     VIBRATOR = 1 << 2
     EEPROM_CONFIG = 1 << 3
-    HX711_RATE_PIN = 1 << 4
     SPREAD = 1 << 5
 
 
@@ -158,11 +154,8 @@ CONFIG_KEYS: dict[ConfigKey, ConfigKeyInfo] = {
     ConfigKey.SOFT_MAX_MM: ConfigKeyInfo('mm', 0.01, 2, 0, 8000, 7112),
     ConfigKey.LOADCELL_OFFSET_COUNTS: ConfigKeyInfo('counts', 1.0, 0, -8388608, 8388607, 0),
     ConfigKey.LOADCELL_COUNTS_PER_G: ConfigKeyInfo('counts/g', 0.001, 3, -1000000000, 1000000000, 420000),
-    ConfigKey.HX711_RATE_PIN: ConfigKeyInfo('pin', 1.0, 0, -1, 19, -1),
     ConfigKey.HEARTBEAT_TIMEOUT_S: ConfigKeyInfo('s', 0.001, 3, 0, 60000, 2000),
     ConfigKey.VIBRATOR_PIN: ConfigKeyInfo('pin', 1.0, 0, -1, 19, 5),
-    ConfigKey.STALE_SAMPLE_TIMEOUT_S: ConfigKeyInfo('s', 0.001, 3, 10, 10000, 150),
-    ConfigKey.HEARTBEAT_PERIOD_S: ConfigKeyInfo('s', 0.001, 3, 50, 10000, 500),
     ConfigKey.BAUD_RATE: ConfigKeyInfo('baud', 1.0, 0, 9600, 1000000, 115200),
     ConfigKey.HX711_RATE_SPS: ConfigKeyInfo('sps', 1.0, 0, 10, 80, 80),
 }
@@ -183,7 +176,7 @@ class Identify(Message):
 
 @dataclass(frozen=True)
 class Ping(Message):
-    """host_to_board, reply pong. Host heartbeat; the board faults HEARTBEAT_LOSS when none arrives within HEARTBEAT_TIMEOUT_S."""
+    """host_to_board, reply pong. Host heartbeat and state query: the board faults HEARTBEAT_LOSS when no frame arrives within HEARTBEAT_TIMEOUT_S; pong carries the board's time, gripper state and faults (the host's view of board liveness)."""
 
     MSG_ID: ClassVar[int] = 2
     NAME: ClassVar[str] = 'ping'
@@ -253,23 +246,10 @@ class Stop(Message):
 
 
 @dataclass(frozen=True)
-class GetState(Message):
-    """host_to_board, reply state_reply"""
-
-    MSG_ID: ClassVar[int] = 6
-    NAME: ClassVar[str] = 'get_state'
-    DIRECTION: ClassVar[str] = 'host_to_board'
-    REPLY: ClassVar[str] = 'state_reply'
-    IDEMPOTENT: ClassVar[bool] = True
-    RESYNC: ClassVar[bool] = False
-    FIELDS: ClassVar[tuple[FieldSpec, ...]] = ()
-
-
-@dataclass(frozen=True)
 class ScaleStart(Message):
     """host_to_board, reply ack"""
 
-    MSG_ID: ClassVar[int] = 7
+    MSG_ID: ClassVar[int] = 6
     NAME: ClassVar[str] = 'scale_start'
     DIRECTION: ClassVar[str] = 'host_to_board'
     REPLY: ClassVar[str] = 'ack'
@@ -289,7 +269,7 @@ class ScaleStart(Message):
 class ScaleStop(Message):
     """host_to_board, reply ack"""
 
-    MSG_ID: ClassVar[int] = 8
+    MSG_ID: ClassVar[int] = 7
     NAME: ClassVar[str] = 'scale_stop'
     DIRECTION: ClassVar[str] = 'host_to_board'
     REPLY: ClassVar[str] = 'ack'
@@ -300,9 +280,9 @@ class ScaleStop(Message):
 
 @dataclass(frozen=True)
 class Tare(Message):
-    """host_to_board, reply ack. Average n_samples; tare_done carries the new offset (also stored in LOADCELL_OFFSET_COUNTS)."""
+    """host_to_board, reply ack. Average n_samples; tare_done carries the new offset (also stored in LOADCELL_OFFSET_COUNTS, RAM: config_save persists it)."""
 
-    MSG_ID: ClassVar[int] = 9
+    MSG_ID: ClassVar[int] = 8
     NAME: ClassVar[str] = 'tare'
     DIRECTION: ClassVar[str] = 'host_to_board'
     REPLY: ClassVar[str] = 'ack'
@@ -315,28 +295,10 @@ class Tare(Message):
 
 
 @dataclass(frozen=True)
-class Calibrate(Message):
-    """host_to_board, reply ack. With known_mass_g on the tared scale: counts per gram; calibrate_done follows."""
-
-    MSG_ID: ClassVar[int] = 10
-    NAME: ClassVar[str] = 'calibrate'
-    DIRECTION: ClassVar[str] = 'host_to_board'
-    REPLY: ClassVar[str] = 'ack'
-    IDEMPOTENT: ClassVar[bool] = False
-    RESYNC: ClassVar[bool] = False
-    FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
-        FieldSpec('known_mass_g', 'u32', 'scaled', 0.01, 2, 1, 2000000, None, '', 0, 0),
-        FieldSpec('n_samples', 'u16', 'int', 1.0, 0, 1, 1000, None, '', 0, 0),
-    )
-    known_mass_g: float
-    n_samples: int
-
-
-@dataclass(frozen=True)
 class Vibrate(Message):
     """host_to_board, reply ack"""
 
-    MSG_ID: ClassVar[int] = 11
+    MSG_ID: ClassVar[int] = 9
     NAME: ClassVar[str] = 'vibrate'
     DIRECTION: ClassVar[str] = 'host_to_board'
     REPLY: ClassVar[str] = 'ack'
@@ -354,7 +316,7 @@ class Vibrate(Message):
 class ConfigGet(Message):
     """host_to_board, reply config_value"""
 
-    MSG_ID: ClassVar[int] = 12
+    MSG_ID: ClassVar[int] = 10
     NAME: ClassVar[str] = 'config_get'
     DIRECTION: ClassVar[str] = 'host_to_board'
     REPLY: ClassVar[str] = 'config_value'
@@ -370,7 +332,7 @@ class ConfigGet(Message):
 class ConfigSet(Message):
     """host_to_board, reply config_value. Sets RAM config; value in the key's unit (scaled per key). Reply echoes the stored value."""
 
-    MSG_ID: ClassVar[int] = 13
+    MSG_ID: ClassVar[int] = 11
     NAME: ClassVar[str] = 'config_set'
     DIRECTION: ClassVar[str] = 'host_to_board'
     REPLY: ClassVar[str] = 'config_value'
@@ -386,9 +348,9 @@ class ConfigSet(Message):
 
 @dataclass(frozen=True)
 class ConfigSave(Message):
-    """host_to_board, reply ack. Persist RAM config to EEPROM."""
+    """host_to_board, reply ack. Persist RAM config to EEPROM (acked at start; config_saved follows when the image and its CRC are in EEPROM)."""
 
-    MSG_ID: ClassVar[int] = 14
+    MSG_ID: ClassVar[int] = 12
     NAME: ClassVar[str] = 'config_save'
     DIRECTION: ClassVar[str] = 'host_to_board'
     REPLY: ClassVar[str] = 'ack'
@@ -401,7 +363,7 @@ class ConfigSave(Message):
 class ConfigReset(Message):
     """host_to_board, reply ack. Load defaults into RAM config."""
 
-    MSG_ID: ClassVar[int] = 15
+    MSG_ID: ClassVar[int] = 13
     NAME: ClassVar[str] = 'config_reset'
     DIRECTION: ClassVar[str] = 'host_to_board'
     REPLY: ClassVar[str] = 'ack'
@@ -414,7 +376,7 @@ class ConfigReset(Message):
 class ClearFault(Message):
     """host_to_board, reply ack. Clear latched faults in mask; NAK FAULTED if a cause persists."""
 
-    MSG_ID: ClassVar[int] = 16
+    MSG_ID: ClassVar[int] = 14
     NAME: ClassVar[str] = 'clear_fault'
     DIRECTION: ClassVar[str] = 'host_to_board'
     REPLY: ClassVar[str] = 'ack'
@@ -430,7 +392,7 @@ class ClearFault(Message):
 class ScalePower(Message):
     """host_to_board, reply ack. on=0 powers the HX711 down (SCK high > 60 us); on=1 wakes it (4 periods of settling before the first sample)."""
 
-    MSG_ID: ClassVar[int] = 17
+    MSG_ID: ClassVar[int] = 15
     NAME: ClassVar[str] = 'scale_power'
     DIRECTION: ClassVar[str] = 'host_to_board'
     REPLY: ClassVar[str] = 'ack'
@@ -536,7 +498,7 @@ class IdentifyReply(Message):
 
 @dataclass(frozen=True)
 class Pong(Message):
-    """board_to_host"""
+    """board_to_host. Reply to ping: t_us is the board time at send; state, faults, aperture, target and servo pulse as at send (the board's heartbeat: the host pings every period)."""
 
     MSG_ID: ClassVar[int] = 132
     NAME: ClassVar[str] = 'pong'
@@ -548,60 +510,22 @@ class Pong(Message):
         FieldSpec('re_seq', 'u8', 'int', 1.0, 0, 0, 255, None, '', 0, 0),
         FieldSpec('token', 'u16', 'int', 1.0, 0, 0, 65535, None, '', 0, 0),
         FieldSpec('t_us', 'u32', 'int', 1.0, 0, 0, 4294967295, None, '', 0, 0),
+        FieldSpec('state', 'u8', 'enum', 1.0, 0, 0, 255, GripperState, 'gripper_state', 0, 0),
+        FieldSpec('faults', 'u16', 'bits', 1.0, 0, 0, 65535, Faults, 'fault_code', 0, 0),
+        FieldSpec('aperture_mm', 'u16', 'scaled', 0.01, 2, 0, 8000, None, '', 0, 0),
+        FieldSpec('target_mm', 'u16', 'scaled', 0.01, 2, 0, 8000, None, '', 0, 0),
+        FieldSpec('pulse_us', 'u16', 'int', 1.0, 0, 0, 65535, None, '', 0, 0),
+        FieldSpec('streaming', 'u8', 'bool', 1.0, 0, 0, 1, None, '', 0, 0),
     )
     re_seq: int
     token: int
     t_us: int
-
-
-@dataclass(frozen=True)
-class Heartbeat(Message):
-    """board_to_host. Every HEARTBEAT_PERIOD_S; lets the host detect board loss."""
-
-    MSG_ID: ClassVar[int] = 133
-    NAME: ClassVar[str] = 'heartbeat'
-    DIRECTION: ClassVar[str] = 'board_to_host'
-    REPLY: ClassVar[str] = ''
-    IDEMPOTENT: ClassVar[bool] = False
-    RESYNC: ClassVar[bool] = False
-    FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
-        FieldSpec('t_us', 'u32', 'int', 1.0, 0, 0, 4294967295, None, '', 0, 0),
-        FieldSpec('state', 'u8', 'enum', 1.0, 0, 0, 255, GripperState, 'gripper_state', 0, 0),
-        FieldSpec('faults', 'u16', 'bits', 1.0, 0, 0, 65535, Faults, 'fault_code', 0, 0),
-        FieldSpec('aperture_mm', 'u16', 'scaled', 0.01, 2, 0, 8000, None, '', 0, 0),
-        FieldSpec('streaming', 'u8', 'bool', 1.0, 0, 0, 1, None, '', 0, 0),
-    )
-    t_us: int
     state: GripperState
     faults: Faults
-    aperture_mm: float
-    streaming: bool
-
-
-@dataclass(frozen=True)
-class StateReply(Message):
-    """board_to_host"""
-
-    MSG_ID: ClassVar[int] = 134
-    NAME: ClassVar[str] = 'state_reply'
-    DIRECTION: ClassVar[str] = 'board_to_host'
-    REPLY: ClassVar[str] = ''
-    IDEMPOTENT: ClassVar[bool] = False
-    RESYNC: ClassVar[bool] = False
-    FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
-        FieldSpec('re_seq', 'u8', 'int', 1.0, 0, 0, 255, None, '', 0, 0),
-        FieldSpec('state', 'u8', 'enum', 1.0, 0, 0, 255, GripperState, 'gripper_state', 0, 0),
-        FieldSpec('aperture_mm', 'u16', 'scaled', 0.01, 2, 0, 8000, None, '', 0, 0),
-        FieldSpec('target_mm', 'u16', 'scaled', 0.01, 2, 0, 8000, None, '', 0, 0),
-        FieldSpec('pulse_us', 'u16', 'int', 1.0, 0, 0, 3000, None, '', 0, 0),
-        FieldSpec('faults', 'u16', 'bits', 1.0, 0, 0, 65535, Faults, 'fault_code', 0, 0),
-    )
-    re_seq: int
-    state: GripperState
     aperture_mm: float
     target_mm: float
     pulse_us: int
-    faults: Faults
+    streaming: bool
 
 
 @dataclass(frozen=True)
@@ -696,7 +620,7 @@ class SampleBatch(Message):
 
 @dataclass(frozen=True)
 class TareDone(Message):
-    """board_to_host. status OK, or why the average failed (FAULTED, SATURATED, BAD_STATE); tare does not write EEPROM."""
+    """board_to_host. status OK, or why the average failed (FAULTED, SATURATED, OUT_OF_RANGE: the load moved, BAD_STATE); tare does not write EEPROM."""
 
     MSG_ID: ClassVar[int] = 139
     NAME: ClassVar[str] = 'tare_done'
@@ -707,33 +631,24 @@ class TareDone(Message):
     FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
         FieldSpec('status', 'u8', 'enum', 1.0, 0, 0, 255, ErrorCode, 'error_code', 0, 0),
         FieldSpec('offset_counts', 'i32', 'int', 1.0, 0, -8388608, 8388607, None, '', 0, 0),
-        FieldSpec('noise_counts', 'u16', 'int', 1.0, 0, 0, 65535, None, '', 0, 0),
         FieldSpec('n_samples', 'u16', 'int', 1.0, 0, 0, 65535, None, '', 0, 0),
     )
     status: ErrorCode
     offset_counts: int
-    noise_counts: int
     n_samples: int
 
 
 @dataclass(frozen=True)
-class CalibrateDone(Message):
-    """board_to_host. status OK (offset and counts/g persisted to EEPROM before this is sent), CAL_DELTA_TOO_SMALL, FAULTED or SATURATED."""
+class ConfigSaved(Message):
+    """board_to_host. The EEPROM holds the image of the last config_save (its CRC written last). Sent once per config_save; the host's scale calibration waits for it."""
 
     MSG_ID: ClassVar[int] = 140
-    NAME: ClassVar[str] = 'calibrate_done'
+    NAME: ClassVar[str] = 'config_saved'
     DIRECTION: ClassVar[str] = 'board_to_host'
     REPLY: ClassVar[str] = ''
     IDEMPOTENT: ClassVar[bool] = False
     RESYNC: ClassVar[bool] = False
-    FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
-        FieldSpec('status', 'u8', 'enum', 1.0, 0, 0, 255, ErrorCode, 'error_code', 0, 0),
-        FieldSpec('counts_per_g', 'i32', 'scaled', 0.001, 3, -1000000000, 1000000000, None, '', 0, 0),
-        FieldSpec('n_samples', 'u16', 'int', 1.0, 0, 0, 65535, None, '', 0, 0),
-    )
-    status: ErrorCode
-    counts_per_g: float
-    n_samples: int
+    FIELDS: ClassVar[tuple[FieldSpec, ...]] = ()
 
 
 @dataclass(frozen=True)
@@ -804,31 +719,27 @@ MESSAGES: dict[int, type[Message]] = {
     3: SetAperture,
     4: Spread,
     5: Stop,
-    6: GetState,
-    7: ScaleStart,
-    8: ScaleStop,
-    9: Tare,
-    10: Calibrate,
-    11: Vibrate,
-    12: ConfigGet,
-    13: ConfigSet,
-    14: ConfigSave,
-    15: ConfigReset,
-    16: ClearFault,
-    17: ScalePower,
+    6: ScaleStart,
+    7: ScaleStop,
+    8: Tare,
+    9: Vibrate,
+    10: ConfigGet,
+    11: ConfigSet,
+    12: ConfigSave,
+    13: ConfigReset,
+    14: ClearFault,
+    15: ScalePower,
     128: Ack,
     129: Nak,
     130: Announce,
     131: IdentifyReply,
     132: Pong,
-    133: Heartbeat,
-    134: StateReply,
     135: MoveDone,
     136: SpreadPhaseEvent,
     137: SpreadDone,
     138: SampleBatch,
     139: TareDone,
-    140: CalibrateDone,
+    140: ConfigSaved,
     141: Fault,
     142: ConfigValue,
     143: VibrateDone,
@@ -863,11 +774,9 @@ __all__ = [
     'SetAperture',
     'Spread',
     'Stop',
-    'GetState',
     'ScaleStart',
     'ScaleStop',
     'Tare',
-    'Calibrate',
     'Vibrate',
     'ConfigGet',
     'ConfigSet',
@@ -880,14 +789,12 @@ __all__ = [
     'Announce',
     'IdentifyReply',
     'Pong',
-    'Heartbeat',
-    'StateReply',
     'MoveDone',
     'SpreadPhaseEvent',
     'SpreadDone',
     'SampleBatch',
     'TareDone',
-    'CalibrateDone',
+    'ConfigSaved',
     'Fault',
     'ConfigValue',
     'VibrateDone',

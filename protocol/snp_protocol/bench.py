@@ -16,10 +16,8 @@ from pathlib import Path
 
 from snp_protocol._generated import (
     Ack,
-    Calibrate,
     ConfigKey,
     ConfigSet,
-    Heartbeat,
     Hx711Gain,
     Hx711Rate,
     Identify,
@@ -134,14 +132,14 @@ def command_costs() -> list[CommandCost]:
         (Stop(), None, ""),
         (ScaleStart(rate=Hx711Rate.HZ80, gain=Hx711Gain.A128, batch_samples=8), None, ""),
         (Tare(n_samples=40), None, "t"),
-        (Calibrate(known_mass_g=500.0, n_samples=80), None, "c"),
         (Vibrate(duty_pct=75, duration_s=10.0), None, ""),
         (ConfigSet(key=ConfigKey.LOADCELL_COUNTS_PER_G, value=420.0), None, "+"),
     ]
     out = []
     for cmd, reply, ascii_cmd in cmds:
         if isinstance(cmd, Ping):
-            reply = Pong(re_seq=0, token=1, t_us=123456)
+            reply = Pong(re_seq=0, token=1, t_us=123456, state=0, faults=0, aperture_mm=40.0, target_mm=40.0,
+                         pulse_us=1512, streaming=True)
         resp = len(encode_frame(reply, 0)) if reply is not None else len(_BOARD_ANSWER)
         out.append(CommandCost(cmd.NAME, len(encode_frame(cmd, 0)), resp, ascii_cmd or "-", len(ascii_cmd)))
     return out
@@ -282,7 +280,8 @@ def reorder_and_reset_detection() -> dict[str, dict[str, str]]:
     frames = batch_frames(counts, 8)
     swapped = frames[1] + frames[0] + frames[2]
     _, reorder_flagged = _decode_binary(swapped)
-    hb = encode_frame(Heartbeat(t_us=0, state=0, faults=0, aperture_mm=0.0, streaming=True), 0)
+    hb = encode_frame(Pong(re_seq=0, token=0, t_us=0, state=0, faults=0, aperture_mm=0.0, target_mm=0.0, pulse_us=0,
+                           streaming=True), 0)
     reset_seen = any(isinstance(x, Frame) for x in StreamDecoder().feed(b"\x00" + hb))
     return {
         "corruption": {"snp": "CRC-16 per frame (see bitflip)", "ascii": "only if a line stops parsing"},

@@ -36,21 +36,19 @@ def sample_messages() -> list[tuple[str, int, Message]]:
         ("set_aperture_range_top", 4, P.SetAperture(aperture_mm=80.0, speed_mm_s=500.0)),
         ("spread", 5, P.Spread(max_mm=71.12, open_speed_mm_s=80.0, dwell_s=0.5, close_mm=40.0, close_speed_mm_s=60.0)),
         ("stop", 6, P.Stop()),
-        ("get_state", 7, P.GetState()),
         ("scale_start_80", 8, P.ScaleStart(rate=P.Hx711Rate.HZ80, gain=P.Hx711Gain.A128, batch_samples=8)),
         ("scale_start_10", 9, P.ScaleStart(rate=P.Hx711Rate.HZ10, gain=P.Hx711Gain.B32, batch_samples=1)),
         ("scale_stop", 10, P.ScaleStop()),
         ("tare", 11, P.Tare(n_samples=40)),
-        ("calibrate", 12, P.Calibrate(known_mass_g=500.0, n_samples=80)),
         ("vibrate", 13, P.Vibrate(duty_pct=75, duration_s=10.0)),
         ("config_get", 14, P.ConfigGet(key=P.ConfigKey.SERVO_CAL1_US)),
         ("config_set_speed", 15, P.ConfigSet(key=P.ConfigKey.MAX_SPEED_MM_S, value=150.5)),
         ("config_set_negative_offset", 16, P.ConfigSet(key=P.ConfigKey.LOADCELL_OFFSET_COUNTS, value=-8388608)),
-        ("config_set_pin_none", 17, P.ConfigSet(key=P.ConfigKey.HX711_RATE_PIN, value=-1)),
+        ("config_set_pin_none", 17, P.ConfigSet(key=P.ConfigKey.VIBRATOR_PIN, value=-1)),
         ("config_save", 18, P.ConfigSave()),
         ("config_reset", 19, P.ConfigReset()),
         ("scale_power_off", 21, P.ScalePower(on=False)),
-        ("calibrate_done_failed", 19, P.CalibrateDone(status=P.ErrorCode.CAL_DELTA_TOO_SMALL, counts_per_g=0.0, n_samples=80)),
+        ("tare_done_failed", 19, P.TareDone(status=P.ErrorCode.SATURATED, offset_counts=0, n_samples=3)),
         ("clear_fault", 20, P.ClearFault(mask=F.HEARTBEAT_LOSS | F.HX711_DESYNC)),
         ("seq_255", 255, P.Ping(token=0)),
         ("ack", 0, P.Ack(re_seq=2, duplicate=False)),
@@ -64,11 +62,10 @@ def sample_messages() -> list[tuple[str, int, Message]]:
             schema_hash=P.SCHEMA_HASH, board_type=P.BoardType.UNO_ATMEGA328P,
             capabilities=P.Capability.SERVO | P.Capability.HX711 | P.Capability.VIBRATOR | P.Capability.SPREAD,
             rx_buffer_bytes=64, reset_flags=P.ResetFlags.POWER_ON)),
-        ("pong", 5, P.Pong(re_seq=1, token=0xBEEF, t_us=4_000_000_000)),
-        ("heartbeat", 6, P.Heartbeat(t_us=123456789, state=P.GripperState.SPREAD_DWELL,
-                                     faults=F.STALE_SAMPLE, aperture_mm=55.55, streaming=True)),
-        ("state_reply", 7, P.StateReply(
-            re_seq=7, state=P.GripperState.IDLE, aperture_mm=40.0, target_mm=40.0, pulse_us=1512, faults=F(0))),
+        ("pong", 5, P.Pong(re_seq=1, token=0xBEEF, t_us=4_000_000_000, state=P.GripperState.SPREAD_DWELL,
+                           faults=F.STALE_SAMPLE, aperture_mm=55.55, target_mm=71.12, pulse_us=1100, streaming=True)),
+        ("pong_idle", 7, P.Pong(re_seq=7, token=0, t_us=123456789, state=P.GripperState.IDLE, faults=F(0),
+                                aperture_mm=40.0, target_mm=40.0, pulse_us=1512, streaming=False)),
         ("move_done", 8, P.MoveDone(aperture_mm=39.98, pulse_us=1513, reached=True, duration_s=0.42)),
         ("spread_phase_event", 9, P.SpreadPhaseEvent(phase=P.SpreadPhase.DWELL, aperture_mm=71.12, pulse_us=1100, elapsed_s=0.61)),
         ("spread_done", 10, P.SpreadDone(max_reached_mm=65.0, final_mm=40.0, reached_max=False,
@@ -78,8 +75,8 @@ def sample_messages() -> list[tuple[str, int, Message]]:
                                              samples=(123456, 123460, -1, 0, -8388608, 42, 0x010000, -65536))),
         ("sample_batch_16", 13, P.SampleBatch(first_index=0xFFFFFFF0, t_us=0xFFFFFFFF,
                                               samples=tuple(range(-800000, 800000, 100000)))),
-        ("tare_done", 14, P.TareDone(status=P.ErrorCode.OK, offset_counts=-84213, noise_counts=37, n_samples=40)),
-        ("calibrate_done", 15, P.CalibrateDone(status=P.ErrorCode.OK, counts_per_g=-421.375, n_samples=80)),
+        ("tare_done", 14, P.TareDone(status=P.ErrorCode.OK, offset_counts=-84213, n_samples=40)),
+        ("config_saved", 15, P.ConfigSaved()),
         ("fault", 16, P.Fault(code=P.FaultCode.HX711_UNPLUGGED, latched=True,
                               faults=F.HX711_UNPLUGGED | F.HX711_NOT_READY, detail=-2, t_us=99)),
         ("config_value", 17, P.ConfigValue(re_seq=15, key=P.ConfigKey.HEARTBEAT_TIMEOUT_S, value=2.0)),
@@ -97,8 +94,8 @@ def sample_streams() -> list[tuple[str, str, bytes]]:
     """(name, what it shows, bytes)."""
     a = encode_frame(P.SetAperture(aperture_mm=40.0, speed_mm_s=100.0), 1)
     b = encode_frame(P.SampleBatch(first_index=8, t_us=100000, samples=(1, -2, 3, -4, 5, -6, 7, -8)), 2)
-    c = encode_frame(P.Heartbeat(t_us=5, state=P.GripperState.MOVING, faults=P.Faults(0),
-                                 aperture_mm=12.34, streaming=False), 3)
+    c = encode_frame(P.Pong(re_seq=0, token=5, t_us=5, state=P.GripperState.MOVING, faults=P.Faults(0),
+                            aperture_mm=12.34, target_mm=30.0, pulse_us=1678, streaming=False), 3)
     noise = bytes([0x55, 0xAA, 0x13, 0x37, 0xFF, 0x01, 0x80, 0x7E])
     unknown = encode_raw_frame(4, 0x42, b"\x01\x02")
     bad_len = encode_raw_frame(5, P.SetAperture.MSG_ID, b"\x10\x27\x64")

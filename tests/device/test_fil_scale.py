@@ -100,12 +100,12 @@ def test_calibration_survives_a_power_cycle(fw_elf, tmp_path):
         assert b2.info.reset_flags == ["POWER_ON"]
 
 
-def test_the_rate_pin_sets_the_hx711_rate(fw_elf):
-    with Emulator(pins={"rate": "D4"}).start(elf=fw_elf) as emu, \
+def test_a_board_wired_for_10_sps_streams_10_sps(fw_elf):
+    # RATE is hard-wired on the HX711 board (protocol 2); the host's rate says which
+    with Emulator().start(elf=fw_elf, hx711=HX711Model(rate_sps=10)) as emu, \
             Board.open(str(emu.pty_path), rate_sps=10) as board:
-        board.config.set("HX711_RATE_PIN", 4)
-        board.scale.ensure_streaming()  # 10 SPS: the firmware drives D4 low
+        board.scale.ensure_streaming()
         n = sum(len(b) for b in board.scale.stream(duration_s=1.0))
-        assert emu.hx711()["rate_sps"] == 10 and not emu.pin("D4")
+        assert emu.hx711()["rate_sps"] == 10
         assert 9 <= n <= 11
         assert board.link.ring.stats().lost == 0

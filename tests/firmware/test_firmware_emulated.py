@@ -9,7 +9,7 @@ import time
 import pytest
 import snp_protocol as sp
 from snp_host.device import Board, CommandRejected
-from snp_sim.emulator import Emulator
+from snp_sim.emulator import Emulator, HX711Model
 
 
 def _wait(cond, emu: Emulator, board_s: float, what: str) -> None:
@@ -93,16 +93,11 @@ def test_pulse_is_the_calibrated_half_microsecond(emu: Emulator, board: Board, a
     assert frame.period_us == pytest.approx(20_000.0, abs=0.5)
 
 
-@pytest.mark.parametrize(("pin", "mcu_pin"), [(8, "B0"), (12, "B4"), (14, "C0"), (19, "C5")])
-def test_rate_pin_on_ports_b_and_c(fw_elf, pin: int, mcu_pin: str) -> None:
-    """The Arduino pin -> port map is arithmetic on the 328P (D0-7 PD, D8-13 PB, A0-5 PC):
-    the RATE pin must be the MCU pin the Uno's map says, high for 80 SPS, low for 10."""
-    with Emulator(pins={"rate": mcu_pin}).start(elf=fw_elf, realtime=True) as emu, \
+def test_a_board_wired_for_10_sps_streamed_as_80_is_flagged_stale(fw_elf) -> None:
+    """The HX711 board's RATE pin is hard-wired (protocol 2: the firmware no longer drives it);
+    scale_start's rate says which: told 80 SPS on a chip converting at 10, every gap is stale."""
+    with Emulator().start(elf=fw_elf, realtime=True, hx711=HX711Model(rate_sps=10)) as emu, \
             Board.open(str(emu.pty_path)) as board:
-        board.config.set("HX711_RATE_PIN", pin)  # driven at once, for the boot rate (80 SPS)
-        _wait(lambda: emu.hx711()["rate_sps"] == 80, emu, 1.0, f"D{pin} ({mcu_pin}) never went high")
-        assert emu.pin(mcu_pin)
-        for rate, level in ((sp.Hx711Rate.HZ10, False), (sp.Hx711Rate.HZ80, True)):
-            board.link.command(sp.ScaleStart(rate=rate, gain=sp.Hx711Gain.A128, batch_samples=1))
-            _wait(lambda r=rate: emu.hx711()["rate_sps"] == r, emu, 1.0, f"D{pin} ({mcu_pin}) at {rate}")
-            assert emu.pin(mcu_pin) == level
+        board.link.command(sp.ScaleStart(rate=sp.Hx711Rate.HZ80, gain=sp.Hx711Gain.A128, batch_samples=1))
+        _wait(lambda: "STALE_SAMPLE" in board.faults(), emu, 2.0, "no STALE_SAMPLE at 10 SPS told 80")
+        assert emu.hx711()["rate_sps"] == 10

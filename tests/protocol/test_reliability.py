@@ -20,6 +20,10 @@ class Clock:
     def __call__(self) -> float:
         return self.t
 
+def pong(re_seq: int, token: int) -> P.Pong:
+    """The board's reply to a ping (t_us 0, an idle gripper)."""
+    return P.Pong(re_seq=re_seq, token=token, t_us=0, state=P.GripperState.IDLE, faults=P.Faults(0),
+                  aperture_mm=0.0, target_mm=0.0, pulse_us=0, streaming=False)
 
 class Board:
     """A board loop in miniature: decode, sequence check, execute once, answer."""
@@ -60,7 +64,7 @@ class Board:
 
     def answer(self, item: Frame) -> bytes:
         if isinstance(item.msg, P.Ping):
-            return self.send(P.Pong(re_seq=item.seq, token=item.msg.token, t_us=0))
+            return self.send(pong(item.seq, item.msg.token))
         if isinstance(item.msg, P.Identify):
             return self.send(P.IdentifyReply(
                 re_seq=item.seq, protocol_version=P.PROTOCOL_VERSION, fw_major=0, fw_minor=1, fw_patch=0,
@@ -126,7 +130,7 @@ def test_query_reply_completes_its_command_with_the_reply():
     win, board, done, _, _ = run_link(1, [P.Identify(), P.Ping(token=77)], 0.0, 0.0)
     by_cmd = {type(c.command): c for c in done}
     assert isinstance(by_cmd[P.Identify].reply, P.IdentifyReply)
-    assert by_cmd[P.Ping].reply == P.Pong(re_seq=1, token=77, t_us=0)
+    assert by_cmd[P.Ping].reply == pong(1, 77)
     check_compatible(by_cmd[P.Identify].reply)
 
 
@@ -232,7 +236,7 @@ def test_window_invariants_hold_for_any_board_behaviour(evs):
         elif ev[0] == "nak":
             retired += win.on_frame(Frame(0, P.Nak(re_seq=ev[1], code=ev[2], expected_seq=ev[3])))
         elif ev[0] == "pong":
-            retired += win.on_frame(Frame(0, P.Pong(re_seq=ev[1], token=3, t_us=0)))
+            retired += win.on_frame(Frame(0, pong(ev[1], 3)))
         win.poll()
         assert win.in_flight <= win.max_frames
         assert win.bytes_in_flight <= win.max_bytes or win.in_flight == 1

@@ -26,8 +26,16 @@ class BoardConfig:
         """Set the RAM value (range-checked by the codec and the board); returns what is stored."""
         return float(self.link.command(sp.ConfigSet(key=_key(key), value=value)).value)
 
-    def save(self) -> None:
-        self.link.command(sp.ConfigSave())
+    def save(self, board_timeout_s: float = 2.0) -> None:
+        """Persist the RAM config; returns once the board reports the image in EEPROM
+        (config_saved: at most ~0.3 s of board time for the 74-byte image)."""
+        w = self.link.expect(lambda m: m.NAME == "config_saved", "config_save")
+        try:
+            self.link.command(sp.ConfigSave())
+        except BaseException:
+            self.link.cancel(w)
+            raise
+        self.link.wait(w, board_timeout_s)
 
     def reset_defaults(self) -> None:
         self.link.command(sp.ConfigReset())

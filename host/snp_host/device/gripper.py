@@ -56,7 +56,9 @@ class BoardGripper:
         self.max_speed_mm_s = self.config.get("MAX_SPEED_MM_S")
 
     def state(self) -> sp.Message:
-        return self.link.command(sp.GetState())
+        """The board's pong (protocol 2: ping is the state query): state, faults, aperture_mm,
+        target_mm, pulse_us, streaming, t_us."""
+        return self.link.command(sp.Ping(token=0))
 
     def aperture_mm(self) -> float:
         return float(self.state().aperture_mm)

@@ -236,6 +236,11 @@ class DeviceLink:
                 return 0.0
             return self._board_us + (time.monotonic() - self._board_at_wall) * 1e6 / self.clock.rate
 
+    def board_stamp_us(self) -> float:
+        """The board's clock at its last stamp (heartbeat, pong): what it told us, not advanced."""
+        with self._lock:
+            return self._board_us if self._board_at_wall else 0.0
+
     # ----------------------------------------------------------------- commands
 
     def command(self, msg: sp.Message, timeout_s: float | None = None) -> sp.Message:
@@ -250,7 +255,7 @@ class DeviceLink:
             except _ReplyLost:
                 if not msg.IDEMPOTENT:
                     raise  # e.g. config_set: ran once; never run it again blindly
-                # a query (get_state, config_get, ping): asking again changes nothing
+                # a query (config_get, ping): asking again changes nothing
         raise LinkError(f"{msg.NAME}: reply lost three times")
 
     def submit(self, msg: sp.Message, timeout_s: float | None = None) -> _Op:
@@ -328,18 +333,22 @@ class DeviceLink:
         return w
 
     def wait(self, w: Waiter, board_timeout_s: float) -> sp.Message:
-        """Wait for `w` for up to `board_timeout_s` of *board* time (or a link failure)."""
+        """Wait for `w` for up to `board_timeout_s` of *board* time (or a link failure).
+
+        The budget is spent only by board time the board itself has stamped since the wait
+        began: a board that stopped talking (pulled) or runs slower than its fitted rate (a
+        co-simulated board held by slow physics) is not charged wall time it never ran; the
+        first is failed by the link's silence check instead."""
         try:
             # 0.0 = no board stamp yet in this session: the budget starts at the first one
             # (counting from 0 would charge the board's whole uptime to this wait).
             start_board = self.board_now_us()
             while not w.done.wait(0.02):
-                now_board = self.board_now_us()
                 if not start_board:
-                    start_board = now_board
+                    start_board = self.board_now_us()
                 if self.silent:
                     w.fail(LinkError(f"{w.what}: board went silent"))
-                elif now_board - start_board > board_timeout_s * 1e6:
+                elif start_board and self.board_stamp_us() - start_board > board_timeout_s * 1e6:
                     w.fail(OperationTimeout(
                         f"{w.what}: not done after {board_timeout_s:.1f} s of board time"))
         finally:
@@ -458,11 +467,10 @@ class DeviceLink:
         if name == "announce":
             self._on_reset("announce", msg)
             return
-        if name in ("heartbeat", "pong"):
+        if name == "pong":  # the board's heartbeat (protocol 2): the reply to every ping
             self._stamp(msg.t_us, now)
-            if name == "heartbeat":
-                self.stats.heartbeats += 1
-                self.last_heartbeat = msg
+            self.stats.heartbeats += 1
+            self.last_heartbeat = msg
         if name == "sample_batch":
             self._on_samples(msg)
         if name not in ("ack", "nak") and hasattr(msg, "re_seq"):
@@ -470,7 +478,7 @@ class DeviceLink:
         if name == "fault":
             self._emit("fault", code=getattr(msg.code, "name", msg.code), latched=msg.latched,
                        faults=_flag_names(msg.faults), detail=msg.detail, t_us=msg.t_us)
-        elif name in ("spread_phase", "spread_phase_event", "move_done", "spread_done", "tare_done", "calibrate_done",
+        elif name in ("spread_phase", "spread_phase_event", "move_done", "spread_done", "tare_done", "config_saved",
                       "vibrate_done"):
             self._emit(name, **msg.as_dict())
         with self._lock:

@@ -1,8 +1,10 @@
 """`Scale` on the board: raw HX711 counts streamed into the link's ring, converted here.
 
-The board owns tare and calibration (it averages, checks, and persists them); the host
-converts counts with the board's current offset and counts/g and does the windowed
-averaging and settle detection, with the window and threshold explicit in every call.
+The board owns the tare (it averages and reports when its samples are in) and persists the
+calibration; counts/g is computed here (protocol 2) from the streamed samples against the tare,
+checked, and stored with config_set + config_save. The host converts counts with the board's
+current offset and counts/g and does the windowed averaging and settle detection, with the
+window and threshold explicit in every call.
 """
 
 from __future__ import annotations
@@ -17,6 +19,12 @@ from snp_host.device.config import BoardConfig
 from snp_host.device.errors import CommandRejected
 from snp_host.device.link import DeviceLink
 from snp_host.interfaces import DeviceError, MassCallback, MassReading
+
+# Calibration sanity (as the firmware checked it before protocol 2): the reference mass must move
+# the mean by at least this many counts and by 10x the peak-to-peak noise of the samples.
+CAL_MIN_DELTA_COUNTS = 500
+CAL_NOISE_FACTOR = 10
+SATURATED_HIGH, SATURATED_LOW = 0x7FFFFF, -0x800000
 
 
 class BoardScale:
@@ -134,15 +142,50 @@ class BoardScale:
         self.offset_counts = float(done.offset_counts)
 
     def calibrate(self, known_g: float, n_samples: int | None = None) -> float:
-        """With `known_g` on the tared scale: the board measures and persists counts/g."""
+        """With `known_g` on the tared scale: counts/g from the mean of the next `n_samples`
+        streamed samples against the tare offset, stored on the board; returns once the board
+        reports it in EEPROM (config_saved). Refused (DeviceError, nothing stored) when the
+        delta is under CAL_MIN_DELTA_COUNTS or under CAL_NOISE_FACTOR x the samples' peak-to-peak
+        noise, when a sample saturated, or when the stream restarted meanwhile."""
         if not 0.01 <= known_g <= 20000:
             raise ValueError(f"known mass {known_g} g outside [0.01, 20000] g")
-        self.ensure_streaming()
         n = n_samples or max(1, round(self.tare_window_s * 2 * self.rate_sps))
-        done = self._average(sp.Calibrate(known_mass_g=known_g, n_samples=n), "calibrate_done", n)
-        self.counts_per_g = float(done.counts_per_g)
-        self.offset_counts = self.config.get("LOADCELL_OFFSET_COUNTS")
+        if not 1 <= n <= 1000:
+            raise ValueError(f"n_samples {n} outside [1, 1000]")
+        self.ensure_streaming()
+        counts, epochs = self._samples_from_now(n)
+        if int(epochs.min()) != int(epochs.max()):
+            raise DeviceError("calibrate: the stream restarted (board reset) while averaging")
+        if int(counts.max()) >= SATURATED_HIGH or int(counts.min()) <= SATURATED_LOW:
+            raise DeviceError("calibrate failed: SATURATED (a sample at the HX711's full scale)")
+        delta = float(counts.mean()) - self.offset_counts
+        noise = float(counts.max() - counts.min())
+        if abs(delta) < max(CAL_MIN_DELTA_COUNTS, CAL_NOISE_FACTOR * noise):
+            raise DeviceError(f"calibrate failed: CAL_DELTA_TOO_SMALL (delta {delta:.0f} counts, "
+                              f"noise {noise:.0f} counts peak to peak; needs >= "
+                              f"{CAL_MIN_DELTA_COUNTS} and >= {CAL_NOISE_FACTOR} x noise)")
+        cpg = round(delta / known_g, 3)
+        if not -1e6 <= cpg <= 1e6:
+            raise DeviceError(f"calibrate failed: {cpg} counts/g outside [-1e6, 1e6]")
+        self.config.set("LOADCELL_OFFSET_COUNTS", round(self.offset_counts))
+        self.counts_per_g = self.config.set("LOADCELL_COUNTS_PER_G", cpg)
+        self.config.save()
         return self.counts_per_g
+
+    def _samples_from_now(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """The counts and stream epochs of the first `n` samples the board takes from now on:
+        samples already in flight (batched before this call) are skipped by their board time,
+        and so is the conversion in progress now (it may straddle a load change)."""
+        t0_us = self.link.board_now_us()
+        mark = self.link.ring.total
+        want = n + 1
+        while True:
+            w = self.link.ring.since(mark)
+            keep = np.flatnonzero(w.t_board_us >= t0_us)
+            if len(keep) >= want:
+                idx = keep[1:want]
+                return w.counts[idx], w.epoch[idx]
+            self._wait_samples(mark + len(w) + want - len(keep))
 
     def _average(self, msg: sp.Message, done_name: str, n: int) -> sp.Message:
         w = self.link.expect(lambda m: m.NAME == done_name, msg.NAME)

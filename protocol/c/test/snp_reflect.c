@@ -49,10 +49,6 @@ int snp_reflect_unpack(uint8_t msg_id, const uint8_t *p, uint8_t len, int64_t *v
         (void)p;
         break;
     }
-    case SNP_MSG_GET_STATE: {
-        (void)p;
-        break;
-    }
     case SNP_MSG_SCALE_START: {
         snp_scale_start_t m;
         e = snp_unpack_scale_start(p, len, &m);
@@ -74,16 +70,6 @@ int snp_reflect_unpack(uint8_t msg_id, const uint8_t *p, uint8_t len, int64_t *v
         if (e != SNP_ERR_OK) {
             return e;
         }
-        vals[n++] = m.n_samples;
-        break;
-    }
-    case SNP_MSG_CALIBRATE: {
-        snp_calibrate_t m;
-        e = snp_unpack_calibrate(p, len, &m);
-        if (e != SNP_ERR_OK) {
-            return e;
-        }
-        vals[n++] = m.known_mass_g_x100;
         vals[n++] = m.n_samples;
         break;
     }
@@ -201,33 +187,12 @@ int snp_reflect_unpack(uint8_t msg_id, const uint8_t *p, uint8_t len, int64_t *v
         vals[n++] = m.re_seq;
         vals[n++] = m.token;
         vals[n++] = m.t_us;
-        break;
-    }
-    case SNP_MSG_HEARTBEAT: {
-        snp_heartbeat_t m;
-        e = snp_unpack_heartbeat(p, len, &m);
-        if (e != SNP_ERR_OK) {
-            return e;
-        }
-        vals[n++] = m.t_us;
         vals[n++] = m.state;
         vals[n++] = m.faults;
-        vals[n++] = m.aperture_mm_x100;
-        vals[n++] = m.streaming;
-        break;
-    }
-    case SNP_MSG_STATE_REPLY: {
-        snp_state_reply_t m;
-        e = snp_unpack_state_reply(p, len, &m);
-        if (e != SNP_ERR_OK) {
-            return e;
-        }
-        vals[n++] = m.re_seq;
-        vals[n++] = m.state;
         vals[n++] = m.aperture_mm_x100;
         vals[n++] = m.target_mm_x100;
         vals[n++] = m.pulse_us;
-        vals[n++] = m.faults;
+        vals[n++] = m.streaming;
         break;
     }
     case SNP_MSG_MOVE_DONE: {
@@ -289,19 +254,11 @@ int snp_reflect_unpack(uint8_t msg_id, const uint8_t *p, uint8_t len, int64_t *v
         }
         vals[n++] = m.status;
         vals[n++] = m.offset_counts;
-        vals[n++] = m.noise_counts;
         vals[n++] = m.n_samples;
         break;
     }
-    case SNP_MSG_CALIBRATE_DONE: {
-        snp_calibrate_done_t m;
-        e = snp_unpack_calibrate_done(p, len, &m);
-        if (e != SNP_ERR_OK) {
-            return e;
-        }
-        vals[n++] = m.status;
-        vals[n++] = m.counts_per_g_x1000;
-        vals[n++] = m.n_samples;
+    case SNP_MSG_CONFIG_SAVED: {
+        (void)p;
         break;
     }
     case SNP_MSG_FAULT: {
@@ -408,12 +365,6 @@ int snp_reflect_pack(uint8_t msg_id, const int64_t *vals, uint8_t n_vals, uint8_
         *len = 0;
         break;
     }
-    case SNP_MSG_GET_STATE: {
-        (void)vals;
-        (void)out;
-        *len = 0;
-        break;
-    }
     case SNP_MSG_SCALE_START: {
         snp_scale_start_t m;
         if (n >= n_vals) {
@@ -444,19 +395,6 @@ int snp_reflect_pack(uint8_t msg_id, const int64_t *vals, uint8_t n_vals, uint8_
         }
         m.n_samples = (uint16_t)vals[n++];
         *len = snp_pack_tare(&m, out);
-        break;
-    }
-    case SNP_MSG_CALIBRATE: {
-        snp_calibrate_t m;
-        if (n >= n_vals) {
-            return SNP_ERR_BAD_LENGTH;
-        }
-        m.known_mass_g_x100 = (uint32_t)vals[n++];
-        if (n >= n_vals) {
-            return SNP_ERR_BAD_LENGTH;
-        }
-        m.n_samples = (uint16_t)vals[n++];
-        *len = snp_pack_calibrate(&m, out);
         break;
     }
     case SNP_MSG_VIBRATE: {
@@ -630,15 +568,6 @@ int snp_reflect_pack(uint8_t msg_id, const int64_t *vals, uint8_t n_vals, uint8_
             return SNP_ERR_BAD_LENGTH;
         }
         m.t_us = (uint32_t)vals[n++];
-        *len = snp_pack_pong(&m, out);
-        break;
-    }
-    case SNP_MSG_HEARTBEAT: {
-        snp_heartbeat_t m;
-        if (n >= n_vals) {
-            return SNP_ERR_BAD_LENGTH;
-        }
-        m.t_us = (uint32_t)vals[n++];
         if (n >= n_vals) {
             return SNP_ERR_BAD_LENGTH;
         }
@@ -647,27 +576,6 @@ int snp_reflect_pack(uint8_t msg_id, const int64_t *vals, uint8_t n_vals, uint8_
             return SNP_ERR_BAD_LENGTH;
         }
         m.faults = (uint16_t)vals[n++];
-        if (n >= n_vals) {
-            return SNP_ERR_BAD_LENGTH;
-        }
-        m.aperture_mm_x100 = (uint16_t)vals[n++];
-        if (n >= n_vals) {
-            return SNP_ERR_BAD_LENGTH;
-        }
-        m.streaming = (uint8_t)vals[n++];
-        *len = snp_pack_heartbeat(&m, out);
-        break;
-    }
-    case SNP_MSG_STATE_REPLY: {
-        snp_state_reply_t m;
-        if (n >= n_vals) {
-            return SNP_ERR_BAD_LENGTH;
-        }
-        m.re_seq = (uint8_t)vals[n++];
-        if (n >= n_vals) {
-            return SNP_ERR_BAD_LENGTH;
-        }
-        m.state = (uint8_t)vals[n++];
         if (n >= n_vals) {
             return SNP_ERR_BAD_LENGTH;
         }
@@ -683,8 +591,8 @@ int snp_reflect_pack(uint8_t msg_id, const int64_t *vals, uint8_t n_vals, uint8_
         if (n >= n_vals) {
             return SNP_ERR_BAD_LENGTH;
         }
-        m.faults = (uint16_t)vals[n++];
-        *len = snp_pack_state_reply(&m, out);
+        m.streaming = (uint8_t)vals[n++];
+        *len = snp_pack_pong(&m, out);
         break;
     }
     case SNP_MSG_MOVE_DONE: {
@@ -788,29 +696,14 @@ int snp_reflect_pack(uint8_t msg_id, const int64_t *vals, uint8_t n_vals, uint8_
         if (n >= n_vals) {
             return SNP_ERR_BAD_LENGTH;
         }
-        m.noise_counts = (uint16_t)vals[n++];
-        if (n >= n_vals) {
-            return SNP_ERR_BAD_LENGTH;
-        }
         m.n_samples = (uint16_t)vals[n++];
         *len = snp_pack_tare_done(&m, out);
         break;
     }
-    case SNP_MSG_CALIBRATE_DONE: {
-        snp_calibrate_done_t m;
-        if (n >= n_vals) {
-            return SNP_ERR_BAD_LENGTH;
-        }
-        m.status = (uint8_t)vals[n++];
-        if (n >= n_vals) {
-            return SNP_ERR_BAD_LENGTH;
-        }
-        m.counts_per_g_x1000 = (int32_t)vals[n++];
-        if (n >= n_vals) {
-            return SNP_ERR_BAD_LENGTH;
-        }
-        m.n_samples = (uint16_t)vals[n++];
-        *len = snp_pack_calibrate_done(&m, out);
+    case SNP_MSG_CONFIG_SAVED: {
+        (void)vals;
+        (void)out;
+        *len = 0;
         break;
     }
     case SNP_MSG_FAULT: {
