@@ -175,8 +175,11 @@ class BoardScale:
     def _samples_from_now(self, n: int) -> tuple[np.ndarray, np.ndarray]:
         """The counts and stream epochs of the first `n` samples the board takes from now on:
         samples already in flight (batched before this call) are skipped by their board time,
-        and so is the conversion in progress now (it may straddle a load change)."""
-        t0_us = self.link.board_now_us()
+        read from the board itself (a pong's stamp: no clock estimate, which a paused or
+        co-simulated board would mislead), and so is the conversion in progress then (it may
+        straddle a load change)."""
+        self.link.command(sp.Ping(token=0))
+        t0_us = self.link.board_stamp_us()  # >= that pong's board time (unwrapped)
         mark = self.link.ring.total
         want = n + 1
         while True:
