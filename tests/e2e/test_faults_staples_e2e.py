@@ -237,7 +237,8 @@ def test_board_gone_while_vibrating_stops_the_shaking_and_is_stored(station, wat
     assert injected.wait(10.0) and seen["pin_before"].on
     assert_failed_clearly(station, watch, row, "device_fault")
     rec = stored(station, row.trial_id)
-    assert rec.error.startswith("vibrator:"), rec.error
+    # the silence named, not a run "not done" in board time that the pulled board never ran
+    assert rec.error.startswith("vibrator:") and "silent" in rec.error, rec.error
     _assert_ended_in_agitate(watch, row.trial_id)
     shakes = world.shakes[n_shakes:]
     assert len(shakes) == 1 and shakes[0].ended_by == "board_gone", shakes
