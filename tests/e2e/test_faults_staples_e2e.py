@@ -185,11 +185,24 @@ def test_vibrate_done_lost_in_a_uart_dropout_fails_clearly_not_forever(station, 
     assert stored_ids(station) - before == {row.trial_id}
 
 
-def test_hx711_unplugged_while_vibrating_latches_stops_the_motor_then_clear_and_pick(station,
-                                                                                   watch):
-    """The board latches HX711_UNPLUGGED (no data-ready for its 150 ms timeout) while the
-    motor runs: its safe state switches the motor off before the run's end, the trial names
-    the fault; the operator plugs it back in, clears (stop clear=true), and picks again."""
+def _plug_in_and_clear(station: DemoStation) -> None:
+    """The operator's fix: plug the HX711 back in, then stop clear=true (refused, naming the
+    fault, until the HX711 samples again)."""
+    station.emulator.inject("hx711_plug")
+    deadline = time.monotonic() + 10.0
+    while not (cleared := operator_clear(station)).ok:
+        assert time.monotonic() < deadline, cleared
+        time.sleep(0.2)
+    assert station.board.latched_faults() == []
+
+
+def test_hx711_unplugged_while_vibrating_or_weighing_the_held_portion_then_clear_and_pick(
+        station, watch):
+    """The board latches HX711_UNPLUGGED (no data-ready for its 150 ms timeout). While the
+    motor runs: its safe state switches the motor off before the run's end, and the trial
+    names the fault. While the closed loop weighs the portion held over the container on that
+    scale: a scale fault, the portion is not carried to the tray. After each, the operator
+    plugs it back in and clears (stop clear=true); then the station picks again."""
     emu, board, world = station.emulator, station.board, _world(station)
     before, n_shakes = stored_ids(station), len(world.shakes)
     t0 = time.monotonic()
@@ -211,16 +224,33 @@ def test_hx711_unplugged_while_vibrating_latches_stops_the_motor_then_clear_and_
         assert "HX711_UNPLUGGED" in board.latched_faults()
         assert_safe(station, faulted=True)
         _assert_pin_stays_off(emu)
-    finally:  # the operator's fix, whatever the outcome, for the tests after this one
-        emu.inject("hx711_plug")
-        deadline = time.monotonic() + 10.0
-        while not (cleared := operator_clear(station)).ok:
-            assert time.monotonic() < deadline, cleared
-            time.sleep(0.2)
-    assert board.latched_faults() == []
+    finally:  # whatever the outcome, for what follows
+        _plug_in_and_clear(station)
+
+    n_shakes = len(world.shakes)
+    injected = watch.when("weigh_held", lambda: emu.inject("hx711_unplug"))
+    held = station.pick(target_g(station), method="closed_loop")
+    print(f"HX711 unplugged while weighing the held portion: {held.status}")
+    try:
+        assert injected.is_set(), "no weigh_held phase seen"
+        assert_failed_clearly(station, watch, held, "device_fault")
+        rec = stored(station, held.trial_id)
+        assert rec.error.startswith("scale:") and "HX711_UNPLUGGED" in rec.error, rec.error
+        phases = watch.phases(held.trial_id, until=("weigh_held", "failed"))
+        assert ("weigh_held", "failed") in phases, phases
+        assert not {"transfer", "drop"} & {p for p, _ in phases}, phases
+        assert rec.pile_before_g is not None and rec.pile_before_g > 0.0  # weighed, plugged in
+        shakes = world.shakes[n_shakes:]  # this pick's own run, whole
+        assert len(shakes) == 1 and shakes[0].ended_by == "pin_off", shakes
+        assert abs(shakes[0].end_board_us - shakes[0].start_board_us - RUN_S * 1e6) <= 2 * SYNC_US
+        assert "HX711_UNPLUGGED" in board.latched_faults()
+        assert_safe(station, faulted=True)
+    finally:
+        _plug_in_and_clear(station)
     again = _assert_next_pick_shakes_and_succeeds(station)
-    assert stored_ids(station) - before == {row.trial_id, *again} and before <= stored_ids(station)
-    print(f"HX711 unplugged while vibrating, clear, a good pick: {time.monotonic() - t0:.1f} s")
+    assert stored_ids(station) - before == {row.trial_id, held.trial_id, *again}
+    assert before <= stored_ids(station)
+    print(f"HX711 unplugged twice, cleared, a good pick: {time.monotonic() - t0:.1f} s")
 
 
 def test_board_gone_while_vibrating_stops_the_shaking_and_is_stored(station, watch):
