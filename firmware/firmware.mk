@@ -27,6 +27,9 @@ FW_HDRS := $(wildcard $(FW_SRC_DIR)/*.h) protocol/c/snp_proto.h protocol/c/snp_m
 # Budgets on the ATmega328P (issue 3); StandardFirmata+Servo is the yardstick.
 FW_FLASH_BUDGET := 8192
 FW_RAM_BUDGET := 640
+# On since session 6 (the Uno image fits): an image over either budget fails the build.
+# `make firmware-build FW_BUDGET_STRICT=0` only reports it (OVER BUDGET on stderr).
+FW_BUDGET_STRICT ?= 1
 
 FW_WARN := -Wall -Wextra -Werror
 # Size flags, each measured on the Uno image (make firmware-build, clean build; figures: the
@@ -90,7 +93,7 @@ $(eval $(call fw_board,uno,atmega328p,standard,ARDUINO_AVR_UNO))
 $(eval $(call fw_board,mega,atmega2560,mega,ARDUINO_AVR_MEGA2560))
 
 firmware-size: $(FW_OUT)/uno/firmware.elf $(FW_OUT)/mega/firmware.elf
-	@firmware/tools/size_report.sh $(FW_OUT)/uno/firmware.elf $(FW_FLASH_BUDGET) $(FW_RAM_BUDGET) uno
+	@FW_BUDGET_STRICT=$(FW_BUDGET_STRICT) firmware/tools/size_report.sh $(FW_OUT)/uno/firmware.elf $(FW_FLASH_BUDGET) $(FW_RAM_BUDGET) uno
 	@firmware/tools/size_report.sh $(FW_OUT)/mega/firmware.elf 0 0 mega
 
 firmware-disasm: $(FW_OUT)/uno/firmware.elf

@@ -149,9 +149,6 @@ static void heartbeat_watch(struct app *a)
 /* noinline (called once): out of app_poll its register pressure is its own (measured) */
 __attribute__((noinline)) static void rx_task(struct app *a)
 {
-    if (hal_uart_rx_overflow()) {
-        raise(a, SNP_FAULT_CODE_RX_OVERFLOW, 0, 0);
-    }
     /* A reply must always fit: leave bytes in the UART ring until there is room. */
     while (hal_uart_tx_free() >= LINK_REPLY_ROOM) {
         int16_t c = hal_uart_getc();
@@ -161,7 +158,6 @@ __attribute__((noinline)) static void rx_task(struct app *a)
         snp_frame_t fr;
         snp_dec_status_t st = snp_decoder_feed(OPAQUE(&a->link.dec), (uint8_t)c, &fr);
         if (st == SNP_DEC_FRAME) {
-            fault_resolve(&a->faults, SNP_FAULT_CODE_RX_OVERFLOW);
             app_handle_frame(a, &fr);
         } else if (st == SNP_DEC_ERROR && snp_rx_seq_on_error(&a->link.rx)) {
             link_send_nak(&a->link, a->link.rx.expected, fr.error); /* seq unknown: the awaited one */

@@ -73,15 +73,11 @@ uint8_t config_load(struct config *c)
             status = CONFIG_LOAD_BAD_CRC;
         }
     }
-    if (status == CONFIG_LOAD_OK) {
-        for (uint8_t k = 0; k < SNP_CONFIG_KEY_COUNT; k++) {
-            if (snp_config_check(k, c->v[k]) != SNP_ERR_OK) {
-                status = CONFIG_LOAD_INCONSISTENT;
-            }
-        }
-        if (status == CONFIG_LOAD_OK && config_consistent(c) != SNP_ERR_OK) {
-            status = CONFIG_LOAD_INCONSISTENT;
-        }
+    /* A CRC-valid image of this layout is one this firmware wrote, from range-checked values
+     * (config_set, defaults): no per-key range check again (session 6, -72 B of flash). The
+     * cross-key check stays: it also guards a table written before a later one was set. */
+    if (status == CONFIG_LOAD_OK && config_consistent(c) != SNP_ERR_OK) {
+        status = CONFIG_LOAD_INCONSISTENT;
     }
     if (status != CONFIG_LOAD_OK) {
         config_defaults(c);

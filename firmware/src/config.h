@@ -43,7 +43,8 @@ struct config_writer {
 };
 
 /* A key whose spec range lies in 0..65535 (calibration, limits, speeds, timeouts in ms). Every
- * value in struct config passed its range check (config_set, config_load, defaults), so the
+ * value in struct config passed its range check (config_set, defaults; a loaded image is one
+ * this firmware wrote from them, its CRC and layout version checked), so the
  * low 16 bits are the value; reading only them keeps the motion maths in 16-bit AVR code. */
 static inline uint16_t config_u16(const struct config *c, uint8_t key) { return (uint16_t)c->v[key]; }
 

@@ -109,13 +109,12 @@ uint8_t gripper_move(struct gripper *g, const struct config *c, uint16_t apertur
 
 
 /* noinline (measured): inlined by LTO it cost 16 B more */
-__attribute__((noinline)) static void phase_start(struct gripper *g, const struct config *c, uint8_t phase, uint8_t state)
+__attribute__((noinline)) static void phase_start(struct gripper *g, uint8_t phase, uint8_t state)
 {
     g->state = state;
     struct gripper_phase *p = &g->phase[phase];
     p->phase = phase;
     p->aperture = g->pos;
-    p->pulse_us = (uint16_t)(calib_ticks(c, g->pos) / CALIB_TICKS_PER_US);
     p->ms = g->op_ms;
     g->ev |= (uint8_t)(GRIPPER_EV_PHASE_OPEN << phase);
     g->ph_ms = 0;
@@ -147,19 +146,18 @@ uint8_t gripper_spread(struct gripper *g, const struct config *c, uint16_t max_a
     g->sp.max_reached = g->pos;
     g->sp.reached_max = 0;
     g->sp.phase_ms[0] = g->sp.phase_ms[1] = g->sp.phase_ms[2] = 0;
-    phase_start(g, c, SNP_SPREAD_PHASE_OPEN, SNP_GRIPPER_STATE_SPREAD_OPEN);
+    phase_start(g, SNP_SPREAD_PHASE_OPEN, SNP_GRIPPER_STATE_SPREAD_OPEN);
     segment(g, max_ap, cap_speed(c, open_speed), 0);
     return SNP_ERR_OK;
 }
 
 /* noinline (measured): inlined by LTO it cost 60 B more */
-__attribute__((noinline)) static void finish(struct gripper *g, const struct config *c, uint8_t reached, uint8_t state)
+__attribute__((noinline)) static void finish(struct gripper *g, uint8_t reached, uint8_t state)
 {
     uint8_t spreading = g->state != SNP_GRIPPER_STATE_MOVING;
     g->state = state;
     g->target = g->pos;
     g->done.aperture = g->sp.final_aperture = g->pos;
-    g->done.pulse_us = (uint16_t)(calib_ticks(c, g->pos) / CALIB_TICKS_PER_US);
     g->done.reached = reached;
     g->done.ms = g->op_ms;
     g->ev |= spreading ? GRIPPER_EV_SPREAD_DONE : GRIPPER_EV_MOVE_DONE;
@@ -196,7 +194,7 @@ void gripper_stop(struct gripper *g, const struct config *c, struct servo *s, ui
         return;
     }
     (void)step(g, c, s, now_ms); /* the servo holds the aperture reached at this instant */
-    finish(g, c, 0, SNP_GRIPPER_STATE_STOPPED);
+    finish(g, 0, SNP_GRIPPER_STATE_STOPPED);
 }
 
 void gripper_task(struct gripper *g, const struct config *c, struct servo *s, uint16_t now_ms)
@@ -208,15 +206,15 @@ void gripper_task(struct gripper *g, const struct config *c, struct servo *s, ui
     switch (g->state) {
     case SNP_GRIPPER_STATE_SPREAD_OPEN:
         g->sp.reached_max = 1;
-        phase_start(g, c, SNP_SPREAD_PHASE_DWELL, SNP_GRIPPER_STATE_SPREAD_DWELL);
+        phase_start(g, SNP_SPREAD_PHASE_DWELL, SNP_GRIPPER_STATE_SPREAD_DWELL);
         segment(g, g->pos, 0, g->sp_dwell_ms);
         break;
     case SNP_GRIPPER_STATE_SPREAD_DWELL:
-        phase_start(g, c, SNP_SPREAD_PHASE_CLOSE, SNP_GRIPPER_STATE_SPREAD_CLOSE);
+        phase_start(g, SNP_SPREAD_PHASE_CLOSE, SNP_GRIPPER_STATE_SPREAD_CLOSE);
         segment(g, g->sp_close, g->sp_close_speed, 0);
         break;
     default: /* MOVING, SPREAD_CLOSE */
-        finish(g, c, 1, SNP_GRIPPER_STATE_IDLE);
+        finish(g, 1, SNP_GRIPPER_STATE_IDLE);
         break;
     }
 }

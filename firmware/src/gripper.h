@@ -25,16 +25,14 @@ extern "C" {
 
 /* The event payloads as the wire has them (little-endian, packed: sizes asserted in events.c),
  * so that each event goes out as one block of bytes. ms: a duration or elapsed time, saturating. */
-struct __attribute__((packed)) gripper_done { /* move_done */
+struct __attribute__((packed)) gripper_done { /* move_done (the pulse is the pong's: protocol 3) */
     uint16_t aperture; /* 0.01 mm */
-    uint16_t pulse_us;
     uint8_t reached;
     uint16_t ms;
 };
 struct __attribute__((packed)) gripper_phase { /* spread_phase_event */
     uint8_t phase;
     uint16_t aperture;
-    uint16_t pulse_us;
     uint16_t ms;
 };
 struct __attribute__((packed)) gripper_spread_done { /* spread_done */

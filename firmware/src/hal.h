@@ -53,7 +53,6 @@ uint8_t hal_uart_tx_free(void);   /* bytes that fit without waiting */
  * hal_uart_tx_commit(n). The caller checks hal_uart_tx_free() >= n first. */
 void hal_uart_tx_put(uint8_t k, uint8_t byte);
 void hal_uart_tx_commit(uint8_t n);
-uint8_t hal_uart_rx_overflow(void); /* 1 once after bytes were lost */
 uint8_t hal_uart_rx_capacity(void);
 
 #ifdef __cplusplus

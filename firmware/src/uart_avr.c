@@ -23,7 +23,7 @@
  * the fill is in - out (mod 256, at most the ring size, a power of 2 dividing 256), a byte is
  * read atomically, so neither side needs an interrupts-off section. */
 struct uart {
-    volatile uint8_t rx_in, rx_out, rx_lost;
+    volatile uint8_t rx_in, rx_out;
     volatile uint8_t tx_in, tx_out;
     uint8_t rx[UART_RX_SIZE];
     uint8_t tx[UART_TX_SIZE];
@@ -45,11 +45,9 @@ ISR(UART_RX_VECT)
 {
     uint8_t b = UDR0;
     uint8_t in = uart.rx_in;
-    if ((uint8_t)(in - uart.rx_out) < UART_RX_SIZE) {
+    if ((uint8_t)(in - uart.rx_out) < UART_RX_SIZE) { /* else dropped: the frame's CRC fails, the host retransmits */
         uart.rx[in & (UART_RX_SIZE - 1u)] = b;
         uart.rx_in = (uint8_t)(in + 1u);
-    } else {
-        uart.rx_lost = 1;
     }
 }
 
@@ -89,13 +87,6 @@ __attribute__((noinline)) void hal_uart_tx_commit(uint8_t n)
 {
     uart.tx_in = (uint8_t)(uart.tx_in + n);
     UCSR0B |= _BV(UDRIE0); /* the ISR turns it off again when tx_out reaches tx_in */
-}
-
-uint8_t hal_uart_rx_overflow(void)
-{
-    uint8_t lost = uart.rx_lost;
-    uart.rx_lost = 0;
-    return lost;
 }
 
 uint8_t hal_uart_rx_capacity(void) { return UART_RX_SIZE; }

@@ -165,7 +165,6 @@ void hal_uart_tx_commit(uint8_t n)
     board.tx.insert(board.tx.end(), board.tx_stage, board.tx_stage + n);
 }
 
-uint8_t hal_uart_rx_overflow(void) { return 0; }
 uint8_t hal_uart_rx_capacity(void) { return 64; }
 
 }  // extern "C"

@@ -117,7 +117,7 @@ TEST(App, IdentifyReportsVersionsAndBoard)
     EXPECT_TRUE(m.capabilities & SNP_CAPABILITY_VIBRATOR);
 }
 
-TEST(App, MoveIsAckedThenDoneWithTheCalibratedPulse)
+TEST(App, MoveIsAckedThenDoneAtTheCalibratedPulse)
 {
     Board b;
     b.identify();
@@ -131,9 +131,17 @@ TEST(App, MoveIsAckedThenDoneWithTheCalibratedPulse)
     snp_move_done_t m;
     ASSERT_EQ(snp_unpack_move_done(done[0].payload.data(), (uint8_t)done[0].payload.size(), &m), SNP_ERR_OK);
     EXPECT_EQ(m.aperture_mm_x100, 3556);
-    EXPECT_EQ(m.pulse_us, 1600);
     EXPECT_EQ(m.reached, 1);
-    EXPECT_EQ(board.servo_ticks, 3200);
+    EXPECT_EQ(board.servo_ticks, 3200);  // 1600 us: the pong reports it (protocol 3)
+    snp_ping_t p = {1};
+    b.cmd(SNP_MSG_PING, p, snp_pack_ping);
+    b.run(2000);
+    snp_pong_t pong;
+    auto pongs = b.of(SNP_MSG_PONG);
+    ASSERT_EQ(pongs.size(), 1u);
+    ASSERT_EQ(snp_unpack_pong(pongs[0].payload.data(), (uint8_t)pongs[0].payload.size(), &pong), SNP_ERR_OK);
+    EXPECT_EQ(pong.pulse_us, 1600);
+    EXPECT_EQ(pong.aperture_mm_x100, 3556);
 }
 
 TEST(App, OutOfRangeIsNakedAndNothingMoves)
@@ -252,7 +260,7 @@ TEST(App, HeartbeatLossStopsEverythingUntilCleared)
     EXPECT_TRUE(reported);
     auto done = b.of(SNP_MSG_MOVE_DONE);
     ASSERT_FALSE(done.empty());
-    EXPECT_EQ(done.back().payload[4], 0);  // interrupted move: not reached
+    EXPECT_EQ(done.back().payload[2], 0);  // interrupted move: not reached (aperture u16, reached)
     uint8_t s = b.cmd(SNP_MSG_SET_APERTURE, aperture(2000, 500), snp_pack_set_aperture);
     b.run(2000);
     EXPECT_EQ(b.nak_code(s), SNP_ERR_FAULTED);

@@ -420,7 +420,7 @@ snp_err_t snp_unpack_clear_fault(const uint8_t *p, uint8_t len, snp_clear_fault_
 snp_err_t snp_read_clear_fault(const uint8_t *p, snp_clear_fault_t *m)
 {
     m->mask = snp_get_u16(p + 0u);
-    if (m->mask & (uint16_t)~0xFFFu) {
+    if (m->mask & (uint16_t)~0x7FFu) {
         return SNP_ERR_OUT_OF_RANGE;
     }
     return SNP_ERR_OK;
@@ -663,7 +663,7 @@ snp_err_t snp_read_pong(const uint8_t *p, snp_pong_t *m)
     default:
         return SNP_ERR_OUT_OF_RANGE;
     }
-    if (m->faults & (uint16_t)~0xFFFu) {
+    if (m->faults & (uint16_t)~0x7FFu) {
         return SNP_ERR_OUT_OF_RANGE;
     }
     if (m->aperture_mm_x100 > 8000UL) {
@@ -683,8 +683,6 @@ uint8_t snp_pack_move_done(const snp_move_done_t *m, uint8_t *out)
     uint8_t n = 0;
     snp_put_u16(out + n, m->aperture_mm_x100);
     n += 2u;
-    snp_put_u16(out + n, m->pulse_us);
-    n += 2u;
     snp_put_u8(out + n, m->reached);
     n += 1u;
     snp_put_u16(out + n, m->duration_s_x1000);
@@ -700,13 +698,9 @@ snp_err_t snp_unpack_move_done(const uint8_t *p, uint8_t len, snp_move_done_t *m
 snp_err_t snp_read_move_done(const uint8_t *p, snp_move_done_t *m)
 {
     m->aperture_mm_x100 = snp_get_u16(p + 0u);
-    m->pulse_us = snp_get_u16(p + 2u);
-    m->reached = snp_get_u8(p + 4u);
-    m->duration_s_x1000 = snp_get_u16(p + 5u);
+    m->reached = snp_get_u8(p + 2u);
+    m->duration_s_x1000 = snp_get_u16(p + 3u);
     if (m->aperture_mm_x100 > 8000UL) {
-        return SNP_ERR_OUT_OF_RANGE;
-    }
-    if (m->pulse_us > 3000UL) {
         return SNP_ERR_OUT_OF_RANGE;
     }
     if (m->reached > 1UL) {
@@ -722,8 +716,6 @@ uint8_t snp_pack_spread_phase_event(const snp_spread_phase_event_t *m, uint8_t *
     n += 1u;
     snp_put_u16(out + n, m->aperture_mm_x100);
     n += 2u;
-    snp_put_u16(out + n, m->pulse_us);
-    n += 2u;
     snp_put_u16(out + n, m->elapsed_s_x1000);
     n += 2u;
     return n;
@@ -738,8 +730,7 @@ snp_err_t snp_read_spread_phase_event(const uint8_t *p, snp_spread_phase_event_t
 {
     m->phase = snp_get_u8(p + 0u);
     m->aperture_mm_x100 = snp_get_u16(p + 1u);
-    m->pulse_us = snp_get_u16(p + 3u);
-    m->elapsed_s_x1000 = snp_get_u16(p + 5u);
+    m->elapsed_s_x1000 = snp_get_u16(p + 3u);
     switch (m->phase) {
     case 0u:
     case 1u:
@@ -749,9 +740,6 @@ snp_err_t snp_read_spread_phase_event(const uint8_t *p, snp_spread_phase_event_t
         return SNP_ERR_OUT_OF_RANGE;
     }
     if (m->aperture_mm_x100 > 8000UL) {
-        return SNP_ERR_OUT_OF_RANGE;
-    }
-    if (m->pulse_us > 3000UL) {
         return SNP_ERR_OUT_OF_RANGE;
     }
     return SNP_ERR_OK;
@@ -919,7 +907,6 @@ snp_err_t snp_read_fault(const uint8_t *p, snp_fault_t *m)
     case 8u:
     case 9u:
     case 10u:
-    case 11u:
         break;
     default:
         return SNP_ERR_OUT_OF_RANGE;
@@ -927,7 +914,7 @@ snp_err_t snp_read_fault(const uint8_t *p, snp_fault_t *m)
     if (m->latched > 1UL) {
         return SNP_ERR_OUT_OF_RANGE;
     }
-    if (m->faults & (uint16_t)~0xFFFu) {
+    if (m->faults & (uint16_t)~0x7FFu) {
         return SNP_ERR_OUT_OF_RANGE;
     }
     return SNP_ERR_OK;

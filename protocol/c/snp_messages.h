@@ -9,8 +9,8 @@
 extern "C" {
 #endif
 
-#define SNP_PROTOCOL_VERSION 2u
-#define SNP_SCHEMA_HASH 0x8E1463D9UL
+#define SNP_PROTOCOL_VERSION 3u
+#define SNP_SCHEMA_HASH 0x31F0078CUL
 #define SNP_MAX_WIRE_BYTES 64u
 #define SNP_MAX_PAYLOAD 58u
 #define SNP_WINDOW_FRAMES 4u
@@ -79,7 +79,6 @@ extern "C" {
 #define SNP_FAULT_CODE_HEARTBEAT_LOSS 8u /* no valid frame (the host pings) within HEARTBEAT_TIMEOUT_S: safe state */
 #define SNP_FAULT_CODE_STALL 9u /* the gripper did not reach its target in time */
 #define SNP_FAULT_CODE_CONFIG_CORRUPT 10u /* EEPROM config bad (detail 1 = bad CRC, 2 = old layout: latched); 3 = blank EEPROM, defaults loaded, sent with latched = 0 */
-#define SNP_FAULT_CODE_RX_OVERFLOW 11u /* the board's receive buffer overflowed */
 
 /* enum config_key */
 #define SNP_CONFIG_KEY_SERVO_CAL0_MM 0u
@@ -118,7 +117,7 @@ typedef uint8_t snp_err_t; /* one of SNP_ERR_* */
 /* fault_code as a mask bit, and which faults latch until clear_fault */
 #define SNP_FAULT_BIT(code) ((uint16_t)(1u << (code)))
 #define SNP_FAULT_LATCHING_MASK 0x07C6u
-#define SNP_FAULT_ALL_MASK 0x0FFFu
+#define SNP_FAULT_ALL_MASK 0x07FFu
 
 #define SNP_CONFIG_KEY_COUNT 17u
 /* Range check of a config value in the key's wire units: SNP_ERR_OK or SNP_ERR_OUT_OF_RANGE. */
@@ -401,11 +400,10 @@ snp_err_t snp_read_pong(const uint8_t *p, snp_pong_t *m);
 
 /* move_done: board_to_host */
 #define SNP_MSG_MOVE_DONE 135u
-#define SNP_MSG_MOVE_DONE_MIN_LEN 7u
-#define SNP_MSG_MOVE_DONE_MAX_LEN 7u
+#define SNP_MSG_MOVE_DONE_MIN_LEN 5u
+#define SNP_MSG_MOVE_DONE_MAX_LEN 5u
 typedef struct {
     uint16_t aperture_mm_x100; /* mm x100, [0, 8000] */
-    uint16_t pulse_us; /* us, [0, 3000] */
     uint8_t reached; /* [0, 1] */
     uint16_t duration_s_x1000; /* s x1000 */
 } snp_move_done_t;
@@ -418,12 +416,11 @@ snp_err_t snp_read_move_done(const uint8_t *p, snp_move_done_t *m);
 
 /* spread_phase_event: board_to_host. Start of each spread phase. */
 #define SNP_MSG_SPREAD_PHASE_EVENT 136u
-#define SNP_MSG_SPREAD_PHASE_EVENT_MIN_LEN 7u
-#define SNP_MSG_SPREAD_PHASE_EVENT_MAX_LEN 7u
+#define SNP_MSG_SPREAD_PHASE_EVENT_MIN_LEN 5u
+#define SNP_MSG_SPREAD_PHASE_EVENT_MAX_LEN 5u
 typedef struct {
     uint8_t phase; /* enum spread_phase */
     uint16_t aperture_mm_x100; /* mm x100, [0, 8000] */
-    uint16_t pulse_us; /* us, [0, 3000] */
     uint16_t elapsed_s_x1000; /* s x1000 */
 } snp_spread_phase_event_t;
 /* Writes the payload (<= SNP_MAX_PAYLOAD bytes) to out; returns its length. */

@@ -9,8 +9,8 @@ from typing import ClassVar
 
 from snp_protocol.schema import ConfigKeyInfo, FieldSpec, Message
 
-PROTOCOL_VERSION = 2
-SCHEMA_HASH = 0x8E1463D9
+PROTOCOL_VERSION = 3
+SCHEMA_HASH = 0x31F0078C
 MAX_WIRE_BYTES = 64
 MAX_PAYLOAD_BYTES = 58
 WINDOW_FRAMES = 4
@@ -86,7 +86,6 @@ class FaultCode(IntEnum):
     HEARTBEAT_LOSS = 8  # no valid frame (the host pings) within HEARTBEAT_TIMEOUT_S: safe state
     STALL = 9  # the gripper did not reach its target in time
     CONFIG_CORRUPT = 10  # EEPROM config bad (detail 1 = bad CRC, 2 = old layout: latched); 3 = blank EEPROM, defaults loaded, sent with latched = 0
-    RX_OVERFLOW = 11  # the board's receive buffer overflowed
 
 
 class ConfigKey(IntEnum):
@@ -136,7 +135,6 @@ class Faults(IntFlag):
     HEARTBEAT_LOSS = 1 << 8
     STALL = 1 << 9
     CONFIG_CORRUPT = 1 << 10
-    RX_OVERFLOW = 1 << 11
 
 LATCHING_FAULTS = Faults.HX711_UNPLUGGED | Faults.HX711_DESYNC | Faults.WATCHDOG_RESET | Faults.BROWNOUT_RESET | Faults.HEARTBEAT_LOSS | Faults.STALL | Faults.CONFIG_CORRUPT
 
@@ -540,12 +538,10 @@ class MoveDone(Message):
     RESYNC: ClassVar[bool] = False
     FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
         FieldSpec('aperture_mm', 'u16', 'scaled', 0.01, 2, 0, 8000, None, '', 0, 0),
-        FieldSpec('pulse_us', 'u16', 'int', 1.0, 0, 0, 3000, None, '', 0, 0),
         FieldSpec('reached', 'u8', 'bool', 1.0, 0, 0, 1, None, '', 0, 0),
         FieldSpec('duration_s', 'u16', 'scaled', 0.001, 3, 0, 65535, None, '', 0, 0),
     )
     aperture_mm: float
-    pulse_us: int
     reached: bool
     duration_s: float
 
@@ -563,12 +559,10 @@ class SpreadPhaseEvent(Message):
     FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
         FieldSpec('phase', 'u8', 'enum', 1.0, 0, 0, 255, SpreadPhase, 'spread_phase', 0, 0),
         FieldSpec('aperture_mm', 'u16', 'scaled', 0.01, 2, 0, 8000, None, '', 0, 0),
-        FieldSpec('pulse_us', 'u16', 'int', 1.0, 0, 0, 3000, None, '', 0, 0),
         FieldSpec('elapsed_s', 'u16', 'scaled', 0.001, 3, 0, 65535, None, '', 0, 0),
     )
     phase: SpreadPhase
     aperture_mm: float
-    pulse_us: int
     elapsed_s: float
 
 

@@ -31,7 +31,7 @@ def test_build_prints_the_uno_elf_path_last_and_sizes(capsys: pytest.CaptureFixt
     assert uno.hex is not None and uno.hex.read_text().startswith(":")
     assert _elf_machine(mega.elf) == EM_AVR
     assert 0 < uno.ram_bytes <= 640  # the static RAM budget on the ATmega328P
-    assert 0 < uno.flash_bytes < 32 * 1024 - 512  # fits the Uno next to Optiboot
+    assert 0 < uno.flash_bytes <= 8192  # the flash budget (the build fails above it)
 
 
 def test_missing_makefile_is_a_clear_error(tmp_path: Path) -> None:

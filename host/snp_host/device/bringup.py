@@ -56,8 +56,8 @@ def spread(port: str, max_mm: float | None, close_mm: float | None, open_speed_m
         r = g.spread(g.max_aperture_mm if max_mm is None else max_mm, open_speed_mm_s, dwell_s,
                      g.min_aperture_mm if close_mm is None else close_mm, close_speed_mm_s)
         phases = [{"phase": getattr(p.phase, "name", str(p.phase)).lower(),
-                   "aperture_mm": float(p.aperture_mm), "pulse_us": int(p.pulse_us),
-                   "elapsed_s": float(p.elapsed_s)} for p in g.last_phases]
+                   "aperture_mm": float(p.aperture_mm), "elapsed_s": float(p.elapsed_s)}
+                  for p in g.last_phases]
         return {"max_reached_mm": r.max_reached_mm, "final_mm": r.final_mm,
                 "reached_max": r.reached_max, "phase_s": r.phase_s, "phases": phases}
 
@@ -144,6 +144,6 @@ def calibrate_gripper(port: str, points: list[tuple[float, float]] | None,
             target = min(max(mm, b.gripper.min_aperture_mm), b.gripper.max_aperture_mm)
             r = b.gripper.move_to(target, verify_speed_mm_s)
             verify.append({"aperture_mm": r.aperture_mm, "expected_pulse_us": us,
-                           "pulse_us": b.gripper.last_pulse_us})
+                           "pulse_us": int(b.gripper.state().pulse_us)})  # what the servo gets
         return {"points": [{"aperture_mm": mm, "pulse_us": us} for mm, us in points],
                 "stored": "EEPROM", "verify": verify}

@@ -25,7 +25,6 @@ class BoardGripper:
         self.link = link
         self.config = BoardConfig(link)
         self.refresh_limits()
-        self.last_pulse_us = 0
         self.last_phases: list[sp.Message] = []
         self.reanchor_mm: float | None = None  # due after a reset: the plates' last aperture
         self._moved = False   # a move ended in this boot, so heartbeats report real apertures
@@ -100,7 +99,6 @@ class BoardGripper:
         w = self._start(sp.SetAperture(aperture_mm=aperture_mm, speed_mm_s=speed_mm_s),
                            "move_done")
         done = self.link.wait(w, self._budget_s(aperture_mm - here, speed_mm_s))
-        self.last_pulse_us = int(done.pulse_us)
         return MoveResult(reached=bool(done.reached), aperture_mm=float(done.aperture_mm),
                           duration_s=float(done.duration_s))
 

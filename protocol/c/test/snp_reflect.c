@@ -202,7 +202,6 @@ int snp_reflect_unpack(uint8_t msg_id, const uint8_t *p, uint8_t len, int64_t *v
             return e;
         }
         vals[n++] = m.aperture_mm_x100;
-        vals[n++] = m.pulse_us;
         vals[n++] = m.reached;
         vals[n++] = m.duration_s_x1000;
         break;
@@ -215,7 +214,6 @@ int snp_reflect_unpack(uint8_t msg_id, const uint8_t *p, uint8_t len, int64_t *v
         }
         vals[n++] = m.phase;
         vals[n++] = m.aperture_mm_x100;
-        vals[n++] = m.pulse_us;
         vals[n++] = m.elapsed_s_x1000;
         break;
     }
@@ -604,10 +602,6 @@ int snp_reflect_pack(uint8_t msg_id, const int64_t *vals, uint8_t n_vals, uint8_
         if (n >= n_vals) {
             return SNP_ERR_BAD_LENGTH;
         }
-        m.pulse_us = (uint16_t)vals[n++];
-        if (n >= n_vals) {
-            return SNP_ERR_BAD_LENGTH;
-        }
         m.reached = (uint8_t)vals[n++];
         if (n >= n_vals) {
             return SNP_ERR_BAD_LENGTH;
@@ -626,10 +620,6 @@ int snp_reflect_pack(uint8_t msg_id, const int64_t *vals, uint8_t n_vals, uint8_
             return SNP_ERR_BAD_LENGTH;
         }
         m.aperture_mm_x100 = (uint16_t)vals[n++];
-        if (n >= n_vals) {
-            return SNP_ERR_BAD_LENGTH;
-        }
-        m.pulse_us = (uint16_t)vals[n++];
         if (n >= n_vals) {
             return SNP_ERR_BAD_LENGTH;
         }
