@@ -98,7 +98,7 @@ static uint8_t check_timeouts(struct hx711 *h, uint16_t now_ms)
         h->not_ready = 1;
         ev |= HX711_EV_NOT_READY;
     }
-    if (!h->unplugged && quiet > HX711_UNPLUG_MS) {
+    if (!h->unplugged && quiet > HX711_UNPLUG_MS && quiet > h->p4_ms) {
         h->unplugged = 1;
         ev |= HX711_EV_UNPLUGGED;
     }

@@ -20,8 +20,9 @@ extern "C" {
 #define HX711_RESET_US 100u      /* > 60 us power-down threshold */
 #define HX711_DESYNC_FATAL 3u    /* consecutive desyncs before the latched fault */
 #define HX711_RATE_WINDOW 32u    /* samples per observed-rate check */
-/* No data-ready for this long (after settling) is an unplugged HX711: "a few sample periods",
- * 12 at 80 SPS, 1.5 at 10 SPS (no less: the stale-gap check fires there). */
+/* No data-ready for this long (after settling) and for 4 periods is an unplugged HX711: "a few
+ * sample periods", 12 at 80 SPS, 4 (400 ms) at 10 SPS, where 150 ms alone would latch the fault
+ * on one late conversion. */
 #define HX711_UNPLUG_MS 150u
 
 #define HX711_SAT_HIGH 0x7FFFFFL

@@ -77,6 +77,18 @@ TEST_F(Hx711, UnpluggedIsDetectedWithinTheTimeout)
     EXPECT_EQ(h.unplugged, 0);
 }
 
+TEST_F(Hx711, AtTenSamplesPerSecondUnpluggedTakesFourPeriods)
+{
+    hx711_configure(&h, 10, 1, now_ms());
+    run_ms(1000);
+    board.hx.plugged = false;
+    seen = 0;
+    run_ms(300);  // 150 ms would be 1.5 periods here: one late conversion, not a missing chip
+    EXPECT_FALSE(seen & HX711_EV_UNPLUGGED);
+    run_ms(200);
+    EXPECT_TRUE(seen & HX711_EV_UNPLUGGED);
+}
+
 TEST_F(Hx711, OneDesyncResetsTheChipAndRecovers)
 {
     run_ms(100);
