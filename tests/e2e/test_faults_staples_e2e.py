@@ -5,8 +5,10 @@ co-simulation reads the pin on (CoSimStation.shakes records each span), so what 
 is checked, not what the host believes: the pin and the shaking stop with the fault, the trial
 is stored and published with a clear status, nothing is lost, and the next pick succeeds.
 
-The cheapest settings that still run the path: a 0.5 s vibrator run (the experiments' value),
-the experiments' short scale window. Duty 0.9, not the shipped 1.0: at 100 % the firmware sets
+Cheap settings that still run the path: a 1.5 s vibrator run (the shipped 10 s would shake
+2400 physics steps per pick), long enough that a fault injected from the test's thread lands
+inside the run however late a loaded machine schedules that thread; the experiments' short
+scale window. Duty 0.9, not the shipped 1.0: at 100 % the firmware sets
 OCR0B = 255, which a real ATmega drives constantly high but the emulator's Timer0 leaves low,
 so the world would never shake (test_full_duty_... pins that defect)."""
 
@@ -36,7 +38,7 @@ from .faults_helpers import (
     wait_link_event,
 )
 
-RUN_S = 0.5       # vibrator.duration_s
+RUN_S = 1.5       # vibrator.duration_s
 SYNC_US = 20_000  # the co-simulation reads the pin once per servo frame of physics
 # What the simulated staple pile itself ends some picks with, whatever the board does: 9 of
 # 192 H2 trials on the direct simulator (docs/results.md: no_pick 4, scale_not_settled 5).
@@ -149,8 +151,8 @@ def test_mcu_reset_while_the_vibrator_runs_stops_the_shaking_at_once(station, wa
 
 
 def test_vibrate_done_lost_in_a_uart_dropout_fails_clearly_not_forever(station, watch):
-    """Every byte to the host is dropped while the motor runs (after the command's ack), so
-    the board's vibrate_done never arrives: the host gives up after the run's board-time
+    """Every byte to the host is dropped over the end of the motor's run (from 0.5 s before
+    it, long after the command's ack), so the board's vibrate_done never arrives: the host gives up after the run's board-time
     budget with a clear device fault; the firmware still switched the motor off itself."""
     emu, world = station.emulator, _world(station)
     before, n_shakes = stored_ids(station), len(world.shakes)
@@ -164,7 +166,7 @@ def test_vibrate_done_lost_in_a_uart_dropout_fails_clearly_not_forever(station, 
         emu.inject("uart_drop", rate=0.0, dir="both")
 
     t0 = time.monotonic()
-    injected, seen = _when_shaking(watch, station, 50_000, dropout)
+    injected, seen = _when_shaking(watch, station, RUN_S * 1e6 - 500_000, dropout)
     try:
         row = station.pick(target_g(station), fresh_pile=False)
     finally:
