@@ -72,10 +72,15 @@ ACCURATE = SimSettings(dt_s=1.0 / 1000.0, solver_iterations=30)
 # Convergence references (sim/README.md "Convergence"): half the step, and fewer iterations.
 FINE = SimSettings(dt_s=1.0 / 2000.0, solver_iterations=30)
 ACCURATE10 = SimSettings(dt_s=1.0 / 1000.0, solver_iterations=10)
+# The same step with more solver iterations: the grasp is NOT converged in iterations
+# (sim/README.md, "Solver iterations"), so these are kept for that measurement.
+ACCURATE60 = SimSettings(dt_s=1.0 / 1000.0, solver_iterations=60)
+ACCURATE120 = SimSettings(dt_s=1.0 / 1000.0, solver_iterations=120)
 SI_NAIVE = SimSettings(length_per_mm=0.001, mass_per_g=0.001)
 FAST30 = SimSettings(solver_iterations=30)
 PRESETS = {"fast": FAST, "fast30": FAST30, "medium": MEDIUM, "accurate": ACCURATE,
-           "accurate10": ACCURATE10, "fine": FINE, "si": SI_NAIVE}
+           "accurate10": ACCURATE10, "accurate60": ACCURATE60, "accurate120": ACCURATE120,
+           "fine": FINE, "si": SI_NAIVE}
 
 
 def pile_settings(st: SimSettings) -> SimSettings:
