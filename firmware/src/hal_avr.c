@@ -121,11 +121,17 @@ void hal_vib_set(int8_t pin, uint8_t duty)
     uint8_t bit = oc0b ? _BV(BOARD_VIB_OC0B_BIT) : _BV(BOARD_VIB_OC0A_BIT);
     uint8_t sreg = SREG;
     cli();
-    BOARD_VIB_PORT &= (uint8_t)~bit;
+    if (duty == 0xFFu) {
+        BOARD_VIB_PORT |= bit;
+    } else {
+        BOARD_VIB_PORT &= (uint8_t)~bit;
+    }
     BOARD_VIB_DDR |= bit;
     SREG = sreg;
-    if (duty == 0u) {
-        TCCR0A &= (uint8_t)~com; /* pin back to PORT: low */
+    /* 0 and full duty are the PORT level, as analogWrite does: a compare at TOP is "constantly
+     * high" on the silicon, but simavr's timer leaves the pin low there (measured) */
+    if (duty == 0u || duty == 0xFFu) {
+        TCCR0A &= (uint8_t)~com;
         return;
     }
     if (oc0b) {

@@ -8,9 +8,11 @@ is stored and published with a clear status, nothing is lost, and the next pick 
 Cheap settings that still run the path: a 1.5 s vibrator run (the shipped 10 s would shake
 2400 physics steps per pick), long enough that a fault injected from the test's thread lands
 inside the run however late a loaded machine schedules that thread; the experiments' short
-scale window. Duty 0.9, not the shipped 1.0: at 100 % the firmware sets
-OCR0B = 255, which a real ATmega drives constantly high but the emulator's Timer0 leaves low,
-so the world would never shake (test_full_duty_... pins that defect)."""
+scale window. Duty 0.9, not the shipped 1.0: the firmware now drives the pin at full duty
+(tests/firmware: test_full_duty_vibrator_drives_the_pin_high), but on this station's piles a
+full-duty 1.5 s run left the planner no grasp on 3 fresh piles in a row (no_pick), which 0.9
+did not; not yet understood (a 1.5 s full shake on SimStation keeps all 135 staples in the
+container)."""
 
 from __future__ import annotations
 
@@ -19,8 +21,6 @@ import time
 from collections.abc import Callable
 
 import pytest
-import snp_protocol as sp
-from snp_host.device import Board
 from snp_sim.cosim import CoSimStation
 from snp_sim.demo import DemoStation
 from snp_sim.emulator import Emulator
@@ -229,9 +229,16 @@ def test_hx711_unplugged_while_vibrating_or_weighing_the_held_portion_then_clear
     finally:  # whatever the outcome, for what follows
         _plug_in_and_clear(station)
 
-    n_shakes = len(world.shakes)
-    injected = watch.when("weigh_held", lambda: emu.inject("hx711_unplug"))
-    held = station.pick(target_g(station), method="closed_loop")
+    pile_ids: set[str] = set()
+    for _ in range(3):  # a fresh pile only after the pile's own outcome, before any weighing
+        n_shakes = len(world.shakes)
+        injected = watch.when("weigh_held", lambda: emu.inject("hx711_unplug"))
+        held = station.pick(target_g(station), method="closed_loop")
+        if injected.is_set() or held.status not in PILE_OUTCOMES:
+            break
+        assert_stored_and_published(station, held.trial_id, held.status)
+        pile_ids.add(held.trial_id)
+        print(f"  the pile's own outcome, a fresh pile: {held.message}")
     print(f"HX711 unplugged while weighing the held portion: {held.status}")
     try:
         assert injected.is_set(), "no weigh_held phase seen"
@@ -250,7 +257,7 @@ def test_hx711_unplugged_while_vibrating_or_weighing_the_held_portion_then_clear
     finally:
         _plug_in_and_clear(station)
     again = _assert_next_pick_shakes_and_succeeds(station)
-    assert stored_ids(station) - before == {row.trial_id, held.trial_id, *again}
+    assert stored_ids(station) - before == {row.trial_id, held.trial_id, *pile_ids, *again}
     assert before <= stored_ids(station)
     print(f"HX711 unplugged twice, cleared, a good pick: {time.monotonic() - t0:.1f} s")
 
@@ -278,18 +285,3 @@ def test_board_gone_while_vibrating_stops_the_shaking_and_is_stored(station, wat
     assert world.pin_duty == 0.0
     assert station.devices.arm.pose().z_mm >= station.cfg.geometry.safe_z_mm - 1.0
     assert stored_ids(station) - before == {row.trial_id} and before <= stored_ids(station)
-
-
-@pytest.mark.xfail(strict=True, reason="firmware/emulator: duty 100 % sets OCR0B = 255, which "
-                   "a real ATmega328P drives constantly high (datasheet, fast PWM) but the "
-                   "emulated Timer0 leaves low: the world never sees the shipped vibrator run")
-def test_full_duty_vibrator_run_drives_the_pin():
-    with Emulator().start(realtime=True) as emu:
-        board = Board.open(str(emu.pty_path))
-        try:
-            board.link.command(sp.Vibrate(duty_pct=100, duration_s=0.5))
-            time.sleep(0.1)
-            reads = [emu.vibrator() for _ in range(10)]
-        finally:
-            board.close()
-    assert all(r.on and r.duty > 0.99 for r in reads), reads

@@ -101,3 +101,13 @@ def test_a_board_wired_for_10_sps_streamed_as_80_is_flagged_stale(fw_elf) -> Non
         board.link.command(sp.ScaleStart(rate=sp.Hx711Rate.HZ80, gain=sp.Hx711Gain.A128, batch_samples=1))
         _wait(lambda: "STALE_SAMPLE" in board.faults(), emu, 2.0, "no STALE_SAMPLE at 10 SPS told 80")
         assert emu.hx711()["rate_sps"] == 10
+
+
+def test_full_duty_vibrator_drives_the_pin_high(emu: Emulator, board: Board) -> None:
+    # duty 100 % is OCR0B = 255; simavr's Timer0 leaves the pin low at a compare on TOP (the
+    # silicon drives it constantly high), so the firmware drives the PORT level there
+    board.link.command(sp.Vibrate(duty_pct=100, duration_s=0.5))
+    _wait(lambda: emu.vibrator().on, emu, 0.1, "the vibrator pin never went high")
+    reads = [emu.vibrator() for _ in range(10)]
+    assert all(r.on and r.duty > 0.99 for r in reads), reads
+    _wait(lambda: not emu.vibrator().on, emu, 1.0, "the vibrator did not turn itself off")

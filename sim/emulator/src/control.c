@@ -86,9 +86,11 @@ static void fmt_vibrator(const board_t *b, char *f, size_t n)
 {
     const pwm_meter_t *m = &b->vib;
     double duty;
-    /* Steady pin (duty 0 or 1, or timer stopped): the level is the duty. */
-    uint64_t window = m->period_cycles ? 3 * m->period_cycles : emu_us_to_cycles(b->avr, 5000);
-    if (m->pulses && m->period_cycles && pwm_meter_active(m, window)) {
+    /* Steady pin (duty 0 or 1, or timer stopped): the level is the duty. A "period" longer
+     * than any PWM frame is the gap between two runs (a full-duty run is one long pulse), not
+     * a frame: its width over it would read a small duty > 0 on a pin that is low. */
+    bool periodic = m->period_cycles && m->period_cycles <= emu_us_to_cycles(b->avr, 50000);
+    if (m->pulses && periodic && pwm_meter_active(m, 3 * m->period_cycles)) {
         duty = (double)m->high_cycles / (double)m->period_cycles;
     } else {
         duty = m->level ? 1.0 : 0.0;
