@@ -123,8 +123,9 @@ class BoardMassStream:
 
 
 class BoardStatePoll:
-    """The board's gripper state at `rate_hz` (an idempotent get_state beside the cycle's own
-    commands) to `tel/gripper`; board faults to `tel/fault` whenever the set changes."""
+    """The board's gripper state at `rate_hz` (an idempotent ping, whose pong carries it, beside
+    the cycle's own commands) to `tel/gripper`; board faults to `tel/fault` whenever the set
+    changes."""
 
     def __init__(self, board: Any, publish: Any, rate_hz: float = 5.0) -> None:
         self.board = board
