@@ -558,13 +558,18 @@ class SimStation:
         amp_mm = amplitude_mm * duty
         omega = 2 * math.pi * frequency_hz
         masses = [st.m(m) for m in self.item_mass_g]
+        # Only what lies in the container shakes with it: not a portion in the tray, nor an
+        # item that fell out onto the ground.
+        pf = self.pile_platform
+        inside = self._in_rect(self.item_positions_mm(), pf.centre_mm, pf.inner_mm)
+        shaken = [(b, m) for b, m, i in zip(self.bodies, masses, inside, strict=True) if i]
         for k in range(n):
             t = k * shake.dt_s
             turn = 2 * math.pi * 0.37 * t
             acc = amp_mm * omega * omega * math.sin(omega * t)        # mm/s^2
             a = (acc * math.cos(turn), acc * math.sin(turn), 0.3 * acc * math.sin(2 * omega * t))
             self._step_index = 1  # no freezing while shaking
-            for b, m in zip(self.bodies, masses, strict=True):
+            for b, m in shaken:
                 # The container's frame accelerates by a: every item feels -m a (d'Alembert).
                 p, _ = pb.getBasePositionAndOrientation(b, physicsClientId=self.client)
                 pb.applyExternalForce(b, -1, [-m * st.u(a[0]), -m * st.u(a[1]), -m * st.u(a[2])],

@@ -34,6 +34,26 @@ def test_tray_scale_reads_zero_when_empty(staples10):
     assert reading.mass_g == pytest.approx(0.0, abs=0.1)
 
 
+def test_vibration_shakes_the_container_not_a_portion_in_the_tray():
+    # The vibrator is on the container: a portion already dropped in the tray must not move.
+    s = SimStation(material("staples", pile_mass_g=3.0), seed=4, settings=FAST)
+    try:
+        lay = s.layout
+        tray_item = s.bodies[0]
+        x, y = lay.tray_centre_mm
+        pb.resetBasePositionAndOrientation(tray_item, [s.settings.u(x), s.settings.u(y),
+                                                       s.settings.u(s.tray_floor_mm + 1.0)],
+                                           [0, 0, 0, 1], physicsClientId=s.client)
+        s.advance(0.5)  # the moved item comes to rest on the tray floor
+        before = s.item_positions_mm()
+        s.vibrate(1.0, 0.5)
+        moved = np.linalg.norm(s.item_positions_mm() - before, axis=1)
+        assert moved[0] < 0.5, moved[0]
+        assert np.median(moved[1:]) > 2.0, moved[1:]
+    finally:
+        s.close()
+
+
 @pytest.fixture(scope="module")
 def empty():
     s = SimStation(material("staples", pile_mass_g=0.4), seed=2, settings=FAST)
