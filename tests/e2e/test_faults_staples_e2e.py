@@ -68,9 +68,11 @@ def _world(station: DemoStation) -> CoSimStation:
 
 
 def _when_shaking(watch: PhaseWatch, station: DemoStation, after_us: float,
-                  fault: Callable[[], None]) -> tuple[threading.Event, dict]:
+                  fault: Callable[[], float | None]) -> tuple[threading.Event, dict]:
     """At the agitate phase: once the world shakes (the pin is on) and `after_us` more of
-    board time ran, note the board time and the pin, run `fault`, then read the pin again."""
+    board time ran, note the board time and the pin, run `fault`, then read the pin again.
+    The board time noted is the one the fault took effect at when `fault` returns it
+    (Emulator.inject does): the board runs on between a reading and the injection."""
     world, emu, seen = _world(station), station.emulator, {}
 
     def inject() -> None:
@@ -82,7 +84,9 @@ def _when_shaking(watch: PhaseWatch, station: DemoStation, after_us: float,
             time.sleep(0.002)
         seen["pin_before"] = emu.vibrator()
         seen["t_us"] = emu.board_time_us()
-        fault()
+        t_fault_us = fault()
+        if t_fault_us is not None:
+            seen["t_us"] = t_fault_us
         if emu.running:
             seen["pin_after"] = emu.vibrator()
 

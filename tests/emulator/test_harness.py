@@ -264,3 +264,12 @@ def test_any_pin_can_be_read(emu, port):
     assert emu.pin("B5") != led
     with pytest.raises(EmulatorError, match="port letter"):
         emu.pin("Q9")
+
+
+def test_inject_reports_the_board_time_the_fault_took_effect_at(emu):
+    t0 = emu.board_time_us()
+    t_fault = emu.inject("hx711_unplug")
+    t1 = emu.board_time_us()
+    assert t0 <= t_fault <= t1
+    assert not emu.hx711()["plugged"]
+    emu.inject("hx711_plug")

@@ -188,7 +188,11 @@ static void do_fault(control_t *c, const char *line, const char *id, char *out)
                   "uart_corrupt uart_drop clear");
         return;
     }
-    reply_ok(out, id, "");
+    /* the board time it took effect at: a caller timing the board's reaction needs it, not
+     * its own reading before the request (the board may run on between the two) */
+    char f[48];
+    snprintf(f, sizeof(f), "\"t_us\":%.3f", board_time_us(b));
+    reply_ok(out, id, f);
 }
 
 static void do_hx711(control_t *c, const char *line, const char *id, char *out)

@@ -263,12 +263,13 @@ class Emulator:
         r = self._req("vibrator")
         return VibratorReading(float(r["duty"]), bool(r["on"]))
 
-    def inject(self, fault: str, **params: Any) -> None:
+    def inject(self, fault: str, **params: Any) -> float:
         """hx711_unplug, hx711_plug, reset, brownout, power_on, clear,
-        uart_corrupt(rate=, dir='both'|'to_board'|'to_host'), uart_drop(rate=, dir=)."""
+        uart_corrupt(rate=, dir='both'|'to_board'|'to_host'), uart_drop(rate=, dir=).
+        Returns the board time (us) the fault took effect at."""
         if fault not in FAULTS:
             raise ValueError(f"unknown fault {fault!r}; known: {', '.join(FAULTS)}")
-        self._req("fault", name=fault, **params)
+        return float(self._req("fault", name=fault, **params)["t_us"])
 
     def set_pacing(self, realtime: bool | str) -> None:
         """True/"realtime": board time held to wall time; False/"free": as fast as the CPU
