@@ -538,7 +538,11 @@ class SimStation:
         container stays put, so the pile is re-randomised by contact dynamics, not by moving
         items by script. The real 12000 rpm motor runs at 200 Hz, which a 1/240 s step cannot
         resolve; the model shakes at `frequency_hz` with peak acceleration
-        duty x amplitude x (2 pi f)^2 (about 3 g by default) along a slowly turning direction.
+        duty x amplitude x (2 pi f)^2 (about 3 g by default) along a slowly turning direction,
+        plus a vertical 0.3 of that at twice the frequency with its own phase. Until session 6
+        the vertical term was the horizontal one times sin(2 w t): phase-locked to it, it made
+        the container a vibratory conveyor, and 5 s of shaking swept a spread pile into a
+        clump 15 mm off centre (sim/README.md, "Vibration").
 
         The shaking runs at the pile generator's physics (settings.pile_settings: 1/240 s,
         10 iterations), which made every pile in the first place: it only re-randomises a
@@ -567,7 +571,8 @@ class SimStation:
             t = k * shake.dt_s
             turn = 2 * math.pi * 0.37 * t
             acc = amp_mm * omega * omega * math.sin(omega * t)        # mm/s^2
-            a = (acc * math.cos(turn), acc * math.sin(turn), 0.3 * acc * math.sin(2 * omega * t))
+            acc_z = 0.3 * amp_mm * omega * omega * math.sin(2 * omega * t + 0.5)
+            a = (acc * math.cos(turn), acc * math.sin(turn), acc_z)
             self._step_index = 1  # no freezing while shaking
             for b, m in shaken:
                 # The container's frame accelerates by a: every item feels -m a (d'Alembert).

@@ -54,6 +54,24 @@ def test_vibration_shakes_the_container_not_a_portion_in_the_tray():
         s.close()
 
 
+def test_vibration_re_randomises_a_pile_without_sweeping_it_together():
+    # Shaking re-randomises the pile (the paper's 10 s before each pick); a vertical term
+    # phase-locked to the horizontal one had made it a conveyor that swept the staples into
+    # a clump off centre (std 36.7 -> 25.3 mm, centroid +15.7 mm after 5 s at seed 21).
+    s = SimStation("staples", seed=21, settings=FAST)
+    try:
+        c = np.array(s.layout.container_centre_mm)
+        before = s.item_positions_mm()[:, :2] - c
+        s.vibrate(1.0, 3.0)
+        after = s.item_positions_mm()[:, :2] - c
+        assert np.all(after.std(axis=0) > 0.9 * before.std(axis=0)), (before.std(0), after.std(0))
+        assert np.linalg.norm(after.mean(axis=0) - before.mean(axis=0)) < 6.0
+        moved = np.linalg.norm(after - before, axis=1)
+        assert np.median(moved) > 2.0  # it did shake
+    finally:
+        s.close()
+
+
 @pytest.fixture(scope="module")
 def empty():
     s = SimStation(material("staples", pile_mass_g=0.4), seed=2, settings=FAST)
