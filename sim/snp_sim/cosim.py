@@ -59,6 +59,7 @@ class CoSimStation(SimStation):
     _shaking = False
     pin_duty = 0.0   # the vibrator pin at the last sync (0: off)
     _shake_duty = 0.0  # what the physics shakes at
+    _off_since_us: float | None = None  # board time of the first off reading while shaking
     MAX_SHAKE_S = 61.0  # the firmware's longest run is 60 s: one shake covers any run
 
     def attach_board(self, board: Emulator, sync_period_s: float = 0.02,
@@ -150,12 +151,26 @@ class CoSimStation(SimStation):
                 if self._pending_steps >= per_sync and self._board is not None:
                     self._sync(board)
                     if self._shaking and self.pin_duty <= 0.0:
-                        raise _PinOff("board_gone" if self._board is None else "pin_off")
+                        # One off reading is not yet off: the emulator's duty meter reads a
+                        # steady run as 0 for a sync now and then (a mid-run split seen in
+                        # CI), and a spinning motor does not stop within 20 ms either. The
+                        # shake's end is still dated to the first off reading.
+                        if self._off_since_us is None:
+                            self._off_since_us = self._board_time_us()
+                        if self._board is None or self._off_syncs_seen():
+                            raise _PinOff("board_gone" if self._board is None else "pin_off")
+                    elif self._shaking:
+                        self._off_since_us = None
                     if self._shaking and self.pin_duty > self._shake_duty + 0.02:
                         raise _PinOff("duty_up")
             self._last_step_wall = time.monotonic()
         if not self._shaking and self.pin_duty > 0.0:
             self._shake()  # outside the lock: each of its steps takes it, as any step does
+
+    def _off_syncs_seen(self) -> bool:
+        """The pin has read off at two syncs in a row."""
+        assert self._off_since_us is not None
+        return self._board_time_us() - self._off_since_us >= 0.5 * self._sync_period_s * 1e6
 
     def _shake(self) -> None:
         """Shake while the pin stays on: SimStation.vibrate's physics, ended from its own step
@@ -166,6 +181,7 @@ class CoSimStation(SimStation):
         start_us = self._board_time_us()
         ended_by = "max_s"
         self._shaking = True
+        self._off_since_us = None
         try:
             while True:
                 self._shake_duty = self.pin_duty
@@ -179,7 +195,10 @@ class CoSimStation(SimStation):
                         break
         finally:
             self._shaking = False
-        self.shakes.append(Shake(self._shake_duty, start_us, self._board_time_us(), ended_by))
+        end_us = self._board_time_us()
+        if ended_by == "pin_off" and self._off_since_us is not None:
+            end_us = self._off_since_us
+        self.shakes.append(Shake(self._shake_duty, start_us, end_us, ended_by))
 
     def _board_time_us(self) -> float:
         """Board time as physics time maps to it (no round trip; exact while anchored)."""
