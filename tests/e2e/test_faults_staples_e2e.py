@@ -8,11 +8,8 @@ is stored and published with a clear status, nothing is lost, and the next pick 
 Cheap settings that still run the path: a 1.5 s vibrator run (the shipped 10 s would shake
 2400 physics steps per pick), long enough that a fault injected from the test's thread lands
 inside the run however late a loaded machine schedules that thread; the experiments' short
-scale window. Duty 0.9, not the shipped 1.0: the firmware now drives the pin at full duty
-(tests/firmware: test_full_duty_vibrator_drives_the_pin_high), but on this station's piles a
-full-duty 1.5 s run left the planner no grasp on 3 fresh piles in a row (no_pick), which 0.9
-did not; not yet understood (a 1.5 s full shake on SimStation keeps all 135 staples in the
-container)."""
+scale window. The shipped duty (100 %): the firmware drives the pin's PORT level there
+(tests/firmware: test_full_duty_vibrator_drives_the_pin_high)."""
 
 from __future__ import annotations
 
@@ -43,7 +40,7 @@ SYNC_US = 20_000  # the co-simulation reads the pin once per servo frame of phys
 # What the simulated staple pile itself ends some picks with, whatever the board does: 9 of
 # 192 H2 trials on the direct simulator (docs/results.md: no_pick 4, scale_not_settled 5).
 PILE_OUTCOMES = ("no_pick", "scale_not_settled")
-OVERRIDES = {"vibrator.duty": 0.9, "vibrator.duration_s": RUN_S, "scale.window_s": 0.25,
+OVERRIDES = {"vibrator.duration_s": RUN_S, "scale.window_s": 0.25,
              "scale.settle_std_g": 0.2}
 
 
