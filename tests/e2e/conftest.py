@@ -1,6 +1,7 @@
 """A served demo station (emulated firmware, simulator, Zenoh on a free loopback port)."""
 
 import socket
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -10,6 +11,8 @@ import pytest
 pytest.register_assert_rewrite("tests.e2e.faults_helpers")
 
 from snp_sim.demo import DemoOptions, DemoStation, seed_path  # noqa: E402
+
+from .faults_helpers import PhaseWatch  # noqa: E402
 
 
 def free_port() -> int:
@@ -35,3 +38,12 @@ def served_station(out: Path, station_id: str, seed: int,
         ds.serve()
         yield ds
     assert not ds.emulator.running, "the emulator outlived the station"
+
+
+@pytest.fixture(scope="module")
+def watch(station):
+    """An operator session on the module's `station`, watching its phases and faults."""
+    w = PhaseWatch(station.opts.endpoint, station.opts.station_id)
+    time.sleep(0.3)  # let the session meet the station's before the first pick
+    yield w
+    w.close()

@@ -15,7 +15,6 @@ import pytest
 from ..device.conftest import pulse_for, table
 from .conftest import served_station
 from .faults_helpers import (
-    PhaseWatch,
     assert_failed_clearly,
     assert_safe,
     assert_stored_and_published,
@@ -31,14 +30,6 @@ from .faults_helpers import (
 def station(tmp_path_factory):
     """No calibration picks: the mass model is fitted from the shipped seed trials alone."""
     yield from served_station(tmp_path_factory.mktemp("faults"), "faults", 11, ())
-
-
-@pytest.fixture(scope="module")
-def watch(station):
-    w = PhaseWatch(station.opts.endpoint, station.opts.station_id)
-    time.sleep(0.3)  # let the session meet the station's before the first pick
-    yield w
-    w.close()
 
 
 def test_mcu_reset_mid_spread_is_stored_published_safe_and_the_next_pick_succeeds(station, watch):

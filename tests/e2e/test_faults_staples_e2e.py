@@ -52,14 +52,6 @@ def station(tmp_path_factory):
                               (), material="staples", config_overrides=OVERRIDES)
 
 
-@pytest.fixture(scope="module")
-def watch(station):
-    w = PhaseWatch(station.opts.endpoint, station.opts.station_id)
-    time.sleep(0.3)  # let the session meet the station's before the first pick
-    yield w
-    w.close()
-
-
 def _world(station: DemoStation) -> CoSimStation:
     return station.station
 
