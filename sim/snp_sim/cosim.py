@@ -15,8 +15,9 @@ on a worker thread while the caller's thread steps the station, which keeps ever
 pybullet call on one thread at a time.
 
 The vibrator pin is read at every sync too: the physics shakes the container whenever, and
-only while, the pin is on (SimStation.vibrate's model), whoever switched it: a reset, the
-firmware's safe state or a pulled board stop the shaking within one sync period.
+only while, the pin is on (SimStation.vibrate's model), whoever switched it: a reset or the
+firmware's safe state stops the shaking at the second off reading (two sync periods), a
+pulled board at once.
 """
 
 from __future__ import annotations
@@ -150,15 +151,16 @@ class CoSimStation(SimStation):
                 self._pending_steps += m
                 if self._pending_steps >= per_sync and self._board is not None:
                     self._sync(board)
+                    if self._shaking and self._board is None:
+                        raise _PinOff("board_gone")
                     if self._shaking and self.pin_duty <= 0.0:
-                        # One off reading is not yet off: the emulator's duty meter reads a
-                        # steady run as 0 for a sync now and then (a mid-run split seen in
-                        # CI), and a spinning motor does not stop within 20 ms either. The
-                        # shake's end is still dated to the first off reading.
-                        if self._off_since_us is None:
-                            self._off_since_us = self._board_time_us()
-                        if self._board is None or self._off_syncs_seen():
-                            raise _PinOff("board_gone" if self._board is None else "pin_off")
+                        # Off at the second off reading in a row, dated to the first: the
+                        # emulator's duty meter reads a steady run as 0 for a sync now and
+                        # then (a mid-run split seen in CI), and a spinning motor does not
+                        # stop within 20 ms either.
+                        if self._off_since_us is not None:
+                            raise _PinOff("pin_off")
+                        self._off_since_us = self._board_time_us()
                     elif self._shaking:
                         self._off_since_us = None
                     if self._shaking and self.pin_duty > self._shake_duty + 0.02:
@@ -167,14 +169,10 @@ class CoSimStation(SimStation):
         if not self._shaking and self.pin_duty > 0.0:
             self._shake()  # outside the lock: each of its steps takes it, as any step does
 
-    def _off_syncs_seen(self) -> bool:
-        """The pin has read off at two syncs in a row."""
-        assert self._off_since_us is not None
-        return self._board_time_us() - self._off_since_us >= 0.5 * self._sync_period_s * 1e6
-
     def _shake(self) -> None:
         """Shake while the pin stays on: SimStation.vibrate's physics, ended from its own step
-        by the first sync that finds the pin off (its settle skipped: physics just goes on).
+        by the second sync in a row that finds the pin off (its settle skipped: physics just
+        goes on).
 
         The emulator's meter under-reads the duty at about one sync in four (0.01-0.4 for a
         steady 0.90, measured), never over: a higher reading restarts the shake at it."""
