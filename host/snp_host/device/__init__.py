@@ -17,6 +17,7 @@ from snp_host.device.errors import (
     BoardResetError,
     CommandRejected,
     LinkError,
+    OperationStopped,
     OperationTimeout,
     SchemaMismatchError,
 )
@@ -29,6 +30,6 @@ from snp_host.device.vibrator import BoardVibrator
 __all__ = [
     "Board", "BoardClock", "BoardConfig", "BoardGripper", "BoardInfo", "BoardResetError",
     "BoardScale", "BoardVibrator", "CommandRejected", "DeviceLink", "LinkError", "LinkEvent",
-    "LinkStats", "OperationTimeout", "SampleRing", "SampleWindow", "SchemaMismatchError",
+    "LinkStats", "OperationStopped", "OperationTimeout", "SampleRing", "SampleWindow", "SchemaMismatchError",
     "StreamStats",
 ]

@@ -27,5 +27,10 @@ class CommandRejected(DeviceError):
         self.code = code
 
 
+class OperationStopped(DeviceError):
+    """The board ended an operation before it completed: a stop, the safe state of a fault,
+    or a newer request of the same kind."""
+
+
 class OperationTimeout(DeviceError):
     """A started operation did not complete within its board-time budget."""

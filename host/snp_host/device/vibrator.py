@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import snp_protocol as sp
 
+from snp_host.device.errors import OperationStopped
 from snp_host.device.link import DeviceLink
 
 
 class BoardVibrator:
-    """Implements snp_host.interfaces.Vibrator; `vibrate` returns when the board reports done."""
+    """Implements snp_host.interfaces.Vibrator; `vibrate` returns when the board reports done,
+    and raises OperationStopped if the board ended the run early: a pile shaken for less
+    than asked is not the re-randomised pile the pick assumes."""
 
     def __init__(self, link: DeviceLink) -> None:
         self.link = link
@@ -24,4 +27,7 @@ class BoardVibrator:
         except BaseException:
             self.link.cancel(w)
             raise
-        self.link.wait(w, duration_s + 1.0)
+        done = self.link.wait(w, duration_s + 1.0)
+        if done.stopped_early:
+            raise OperationStopped(f"vibrate: the board stopped it after {done.duration_s:.3f} s of "
+                                   f"{duration_s:.3f} s (a stop, a fault or a newer request)")
