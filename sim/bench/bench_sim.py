@@ -4,8 +4,8 @@
     python sim/bench/bench_sim.py compare --trials 12 --jobs 2   # fast vs accurate physics
     python sim/bench/bench_sim.py freeze --trials 12 --jobs 2    # freezing on vs off
     python sim/bench/bench_sim.py tangle --trials 12 --jobs 2    # l = 0 vs l = 10 dragging
-    python sim/bench/bench_sim.py converge --trials 12 --presets fine,accurate10
-                                                       # accurate against each preset, same piles
+    python sim/bench/bench_sim.py converge --trials 16 --seed 300 --presets accurate30,accurate240
+                                                       # each preset against --reference, same piles
     python sim/bench/bench_sim.py vibration --trials 12 --method fp   # shaking at pile vs trial step
     python sim/bench/bench_sim.py sweep --trials 8 --apertures 20,40,60 --plate-widths 20,40
                                                        # direct FP picks: mass against aperture
@@ -83,12 +83,15 @@ def freeze(args: argparse.Namespace) -> None:
 
 
 def converge(args: argparse.Namespace) -> None:
-    """The accurate default against each of `--presets` on the same piles, with every pick
-    printed so runs can be pooled."""
-    base = TrialSpec(material="staples", method=args.method, protrusion_mm=10.0,
-                     aperture_mm=40.0, cache_dir=args.cache_dir)
+    """`--reference` (the accurate default) against each of `--presets` on the same piles,
+    with every pick printed so runs can be pooled."""
+    staples = args.material == "staples"
+    base = TrialSpec(material=args.material, method=args.method,
+                     protrusion_mm=10.0 if staples else None, aperture_mm=40.0,
+                     cache_dir=args.cache_dir)
     seeds = range(args.seed, args.seed + args.trials)
-    names = ["accurate", *[p for p in args.presets.split(",") if p and p != "accurate"]]
+    ref_name = args.reference
+    names = [ref_name, *[p for p in args.presets.split(",") if p and p != ref_name]]
     runs = {n: run_trials([replace(base, physics=n, seed=s) for s in seeds], args.jobs)
             for n in names}
     for n, rs in runs.items():
@@ -96,11 +99,11 @@ def converge(args: argparse.Namespace) -> None:
                           "lifted": [r["items"]["lifted"] for r in rs],
                           "dragged": [r["items"]["dragged"] for r in rs],
                           "cpu_s": [round(r["timing"]["cpu_s"], 2) for r in rs]}))
-    ref = _picked(runs["accurate"])
+    ref = _picked(runs[ref_name])
     for n, rs in runs.items():
         p = _picked(rs)
         print(f"{n}: picked {_summ(p)} g; lifted {_summ([r['items']['lifted'] for r in rs])}; "
-              f"cpu {_summ([r['timing']['cpu_s'] for r in rs])} s; KS D vs accurate "
+              f"cpu {_summ([r['timing']['cpu_s'] for r in rs])} s; KS D vs {ref_name} "
               f"{_ks(p, ref):.3f}")
 
 
@@ -158,9 +161,11 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--seed", type=int, default=100)
     ap.add_argument("--method", default="snp")
+    ap.add_argument("--material", default="staples", help="converge: the material (staples: l = 10)")
     ap.add_argument("--cache-dir", default=None)
     ap.add_argument("--physics", default="fast", help="preset compared with accurate")
-    ap.add_argument("--presets", default="fine,accurate10", help="converge: presets to compare")
+    ap.add_argument("--presets", default="accurate30,accurate240", help="converge: presets to compare")
+    ap.add_argument("--reference", default="accurate", help="converge: the preset compared against")
     ap.add_argument("--apertures", default="20,40,60", help="sweep: apertures (mm)")
     ap.add_argument("--plate-widths", default="20,40", help="sweep: plate widths (mm)")
     args = ap.parse_args()

@@ -73,6 +73,7 @@ class CoSimStation(SimStation):
             self._board = board
             self._load_tau_s = load_tau_s
             self._load_g: float | None = None
+            self._load_t_s = 0.0   # sim time of the load filter's last update
             self._resetting = False
             self._sync_period_s = sync_period_s
             self._sync_steps = self._steps_per_sync(self.settings.dt_s)
@@ -222,8 +223,11 @@ class CoSimStation(SimStation):
             if self._load_g is None:
                 self._load_g = raw_g
             else:
-                dt_s = self._sync_steps * self.settings.dt_s
+                # The simulated time since the last sync: a sync spans more time while a
+                # shake runs at the pile's coarser step.
+                dt_s = self.sim_time_s - self._load_t_s
                 self._load_g += (raw_g - self._load_g) * (1.0 - math.exp(-dt_s / self._load_tau_s))
+            self._load_t_s = self.sim_time_s
             board.set_load_g(self._load_g)
             vib = board.vibrator()
             self.pin_duty = vib.duty if vib.on else 0.0

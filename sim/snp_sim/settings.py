@@ -1,9 +1,10 @@
 """Physics settings: presets from fast to accurate; ACCURATE is the default.
 
-Measured (sim/README.md, "Convergence with the fixed grip"): on the same piles FP at 40 mm
-picks 1.86 g at 1 ms / 30 iterations and 1.70 g at 0.5 ms (KS D 0.26, converged), but
-3.70 g at 1/480 s (rejected), so trials default to ACCURATE and the faster presets are for
-development.
+Measured (sim/README.md, "Convergence with the fixed grip" and "Solver iterations"): a
+1 ms step is converged, but 30 solver iterations are not: a staple wedged between the
+plates needs about 120 (SnP picks 2.84 g at 30, 1.00 at 120, 1.30 at 240 iterations and
+0.82 at 120 with half the step, on the same 16 piles), so ACCURATE is 1 ms / 120. The
+faster presets are for development.
 
 The world is simulated in scaled units (`length_per_mm`, `mass_per_g`): in centimetres and
 grams Bullet's fixed tolerances (contact breaking threshold 0.02, sleeping thresholds,
@@ -68,19 +69,22 @@ class SimSettings:
 
 FAST = SimSettings()
 MEDIUM = SimSettings(dt_s=1.0 / 480.0, solver_iterations=20)
-ACCURATE = SimSettings(dt_s=1.0 / 1000.0, solver_iterations=30)
-# Convergence references (sim/README.md "Convergence"): half the step, and fewer iterations.
+# The default since session 7: 120 iterations, where picked masses stop moving (against 240,
+# and against a 0.5 ms step); 30, the default until then, is not converged.
+ACCURATE = SimSettings(dt_s=1.0 / 1000.0, solver_iterations=120)
+# Convergence references (sim/README.md, "Convergence" and "Solver iterations").
+ACCURATE30 = SimSettings(dt_s=1.0 / 1000.0, solver_iterations=30)    # the default until session 7
 FINE = SimSettings(dt_s=1.0 / 2000.0, solver_iterations=30)
+FINE120 = SimSettings(dt_s=1.0 / 2000.0, solver_iterations=120)
 ACCURATE10 = SimSettings(dt_s=1.0 / 1000.0, solver_iterations=10)
-# The same step with more solver iterations: the grasp is NOT converged in iterations
-# (sim/README.md, "Solver iterations"), so these are kept for that measurement.
 ACCURATE60 = SimSettings(dt_s=1.0 / 1000.0, solver_iterations=60)
-ACCURATE120 = SimSettings(dt_s=1.0 / 1000.0, solver_iterations=120)
+ACCURATE240 = SimSettings(dt_s=1.0 / 1000.0, solver_iterations=240)
 SI_NAIVE = SimSettings(length_per_mm=0.001, mass_per_g=0.001)
 FAST30 = SimSettings(solver_iterations=30)
 PRESETS = {"fast": FAST, "fast30": FAST30, "medium": MEDIUM, "accurate": ACCURATE,
-           "accurate10": ACCURATE10, "accurate60": ACCURATE60, "accurate120": ACCURATE120,
-           "fine": FINE, "si": SI_NAIVE}
+           "accurate120": ACCURATE, "accurate30": ACCURATE30, "accurate10": ACCURATE10,
+           "accurate60": ACCURATE60, "accurate240": ACCURATE240, "fine": FINE,
+           "fine120": FINE120, "si": SI_NAIVE}
 
 
 def pile_settings(st: SimSettings) -> SimSettings:

@@ -81,9 +81,10 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--protrusion-mm", type=float, default=None,
                    help="staple leg / herb branch length (default: the material's)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--physics", choices=["fast", "fast30", "medium", "accurate", "si"],
-                   default="accurate",
-                   help="accurate (default) keeps the grasp statistics; fast lifts fewer items")
+    p.add_argument("--physics", default="accurate",
+                   choices=["fast", "fast30", "medium", "accurate", "accurate30", "accurate120", "si"],
+                   help="accurate (default): a converged grasp (sim/README.md); accurate30: the "
+                        "default until session 7; fast lifts fewer items")
 
 
 def register(cli: Cli) -> None:
