@@ -47,7 +47,7 @@ def test_a_run_stopped_by_the_board_raises_instead_of_passing_for_a_shake(emu, b
     th.join(10.0)
     assert not th.is_alive()
     assert isinstance(box.get("error"), OperationStopped), box
-    assert "of 5.000 s" in str(box["error"])
+    assert "of 5.000 s (no fault latched" in str(box["error"])
     assert off_within(emu, 0.1)
     with pytest.raises(ValueError):
         board.vibrator.vibrate(1.5, 1.0)   # out of range: refused before anything is sent

@@ -21,7 +21,7 @@ class Board:
         self.config = BoardConfig(link)
         self.gripper = BoardGripper(link)
         self.scale = BoardScale(link, rate_sps=rate_sps)
-        self.vibrator = BoardVibrator(link)
+        self.vibrator = BoardVibrator(link, faults=self.latched_faults)
         self.cleared_on_open: list[str] = []  # faults a bring-up session cleared at start
         self._incidents: list[str] = []
         link.add_listener(self._on_link_event)
