@@ -3,29 +3,25 @@
 from __future__ import annotations
 
 import threading
-import time
 
 import pytest
 import snp_protocol as sp
 from snp_host.device import OperationStopped
 
+from tests.board_wait import wait_board
 
-def off_within(emu, board_s: float) -> bool:
-    """The pin reads off within `board_s` of board time (the emulator's duty meter reads
-    over a window, so it trails the pin by a few PWM periods)."""
-    end_us = emu.board_time_us() + board_s * 1e6
-    while emu.board_time_us() < end_us:
-        if not emu.vibrator().on:
-            return True
-        time.sleep(0.005)
-    return not emu.vibrator().on
+
+def pin_off_within(emu, board_s: float) -> None:
+    """The emulator's duty meter reads over a window, so it trails the pin by a few PWM
+    periods: the pin must read off within `board_s` of board time."""
+    wait_board(lambda: not emu.vibrator().on, emu, board_s, "the vibrator pin stayed on")
 
 
 def test_vibrate_runs_its_duration_on_the_pin(emu, board):
     t0 = emu.board_time_us()
     board.vibrator.vibrate(0.6, 0.3)
     assert emu.board_time_us() - t0 >= 0.3e6
-    assert off_within(emu, 0.1)
+    pin_off_within(emu, 0.1)
 
 
 def test_a_run_stopped_by_the_board_raises_instead_of_passing_for_a_shake(emu, board):
@@ -39,15 +35,12 @@ def test_a_run_stopped_by_the_board_raises_instead_of_passing_for_a_shake(emu, b
 
     th = threading.Thread(target=shake)
     th.start()
-    deadline = time.monotonic() + 5.0
-    while not emu.vibrator().on:
-        assert time.monotonic() < deadline, "the vibrator never started"
-        time.sleep(0.01)
+    wait_board(lambda: emu.vibrator().on, emu, 5.0, "the vibrator never started")
     board.link.command(sp.Stop())
     th.join(10.0)
     assert not th.is_alive()
     assert isinstance(box.get("error"), OperationStopped), box
     assert "of 5.000 s (no fault latched" in str(box["error"])
-    assert off_within(emu, 0.1)
+    pin_off_within(emu, 0.1)
     with pytest.raises(ValueError):
         board.vibrator.vibrate(1.5, 1.0)   # out of range: refused before anything is sent

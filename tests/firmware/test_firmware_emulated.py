@@ -4,19 +4,12 @@ suite is tests/device; these pin what only the chip-side code can get wrong.)"""
 
 from __future__ import annotations
 
-import time
-
 import pytest
 import snp_protocol as sp
 from snp_host.device import Board, CommandRejected
 from snp_sim.emulator import Emulator, HX711Model
 
-
-def _wait(cond, emu: Emulator, board_s: float, what: str) -> None:
-    deadline = emu.board_time_us() + board_s * 1e6
-    while not cond():
-        assert emu.board_time_us() < deadline, what
-        time.sleep(0.01)
+from tests.board_wait import wait_board
 
 
 def _reset_event(board: Board, since: int):
@@ -30,8 +23,8 @@ def test_brownout_is_reported_and_latched_until_cleared(emu: Emulator, board: Bo
     board.gripper.move_to(30.0, 100.0)
     n = len(board.link.events)
     emu.inject("brownout")
-    _wait(lambda: _reset_event(board, n) is not None, emu, 3.0, "no reset event")
-    _wait(lambda: "BROWN_OUT" in board.info.reset_flags, emu, 3.0, "no re-handshake")
+    wait_board(lambda: _reset_event(board, n) is not None, emu, 3.0, "no reset event")
+    wait_board(lambda: "BROWN_OUT" in board.info.reset_flags, emu, 3.0, "no re-handshake")
     with pytest.raises(CommandRejected, match="FAULTED"):
         board.gripper.move_to(40.0, 100.0)
     board.link.command(sp.ClearFault(mask=sp.Faults.BROWNOUT_RESET))
@@ -42,11 +35,11 @@ def test_saved_config_survives_a_reset(emu: Emulator, board: Board) -> None:
     assert board.config.set("MAX_SPEED_MM_S", 123.4) == pytest.approx(123.4)
     board.config.save()
     t0 = emu.board_time_us()
-    _wait(lambda: emu.board_time_us() > t0 + 400_000, emu, 2.0, "clock")  # 82 bytes x 3.4 ms
+    wait_board(lambda: emu.board_time_us() > t0 + 400_000, emu, 2.0, "clock")  # 82 bytes x 3.4 ms
     n = len(board.link.events)
     emu.inject("reset")
-    _wait(lambda: _reset_event(board, n) is not None, emu, 3.0, "no reset event")
-    _wait(lambda: board.info.reset_flags == ["EXTERNAL"], emu, 3.0, "no re-handshake")
+    wait_board(lambda: _reset_event(board, n) is not None, emu, 3.0, "no reset event")
+    wait_board(lambda: board.info.reset_flags == ["EXTERNAL"], emu, 3.0, "no re-handshake")
     assert board.config.get("MAX_SPEED_MM_S") == pytest.approx(123.4)
 
 
@@ -56,10 +49,10 @@ def test_hx711_power_down_stops_samples_and_wake_resumes(emu: Emulator, board: B
     assert ring.wait_total(ring.total + 16, 5.0)
     board.link.command(sp.ScalePower(on=False))
     t0 = emu.board_time_us()
-    _wait(lambda: emu.board_time_us() > t0 + 100_000, emu, 2.0, "clock")
+    wait_board(lambda: emu.board_time_us() > t0 + 100_000, emu, 2.0, "clock")
     before = ring.total
     t1 = emu.board_time_us()
-    _wait(lambda: emu.board_time_us() > t1 + 500_000, emu, 3.0, "clock")
+    wait_board(lambda: emu.board_time_us() > t1 + 500_000, emu, 3.0, "clock")
     assert ring.total == before, "samples kept coming while powered down"
     assert emu.hx711()["powered"] is False  # SCK held high > 60 us: the chip is down
     board.link.command(sp.ScalePower(on=True))
@@ -99,7 +92,7 @@ def test_a_board_wired_for_10_sps_streamed_as_80_is_flagged_stale(fw_elf) -> Non
     with Emulator().start(elf=fw_elf, realtime=True, hx711=HX711Model(rate_sps=10)) as emu, \
             Board.open(str(emu.pty_path)) as board:
         board.link.command(sp.ScaleStart(rate=sp.Hx711Rate.HZ80, gain=sp.Hx711Gain.A128, batch_samples=1))
-        _wait(lambda: "STALE_SAMPLE" in board.faults(), emu, 2.0, "no STALE_SAMPLE at 10 SPS told 80")
+        wait_board(lambda: "STALE_SAMPLE" in board.faults(), emu, 2.0, "no STALE_SAMPLE at 10 SPS told 80")
         assert emu.hx711()["rate_sps"] == 10
 
 
@@ -107,7 +100,7 @@ def test_full_duty_vibrator_drives_the_pin_high(emu: Emulator, board: Board) -> 
     # duty 100 % is OCR0B = 255; simavr's Timer0 leaves the pin low at a compare on TOP (the
     # silicon drives it constantly high), so the firmware drives the PORT level there
     board.link.command(sp.Vibrate(duty_pct=100, duration_s=0.5))
-    _wait(lambda: emu.vibrator().on, emu, 0.1, "the vibrator pin never went high")
+    wait_board(lambda: emu.vibrator().on, emu, 0.1, "the vibrator pin never went high")
     reads = [emu.vibrator() for _ in range(10)]
     assert all(r.on and r.duty > 0.99 for r in reads), reads
-    _wait(lambda: not emu.vibrator().on, emu, 1.0, "the vibrator did not turn itself off")
+    wait_board(lambda: not emu.vibrator().on, emu, 1.0, "the vibrator did not turn itself off")
