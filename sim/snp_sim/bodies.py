@@ -63,6 +63,12 @@ def create_item(client: int, shapes: tuple[int, int], item: ItemShape, spec: Mat
                       restitution=spec.restitution, rollingFriction=st.u(spec.rolling_mm),
                       spinningFriction=st.u(spec.rolling_mm),
                       physicsClientId=client)
+    if spec.kind == "staple" and st.staple_stiffness_n_per_mm > 0:
+        # A spring-damper contact (Bullet turns it into per-contact ERP/CFM): k in force per
+        # length, damping a fraction of critical for this item's mass.
+        k = st.force(st.staple_stiffness_n_per_mm) / st.u(1.0)
+        c = st.staple_damping_ratio * 2.0 * math.sqrt(k * st.m(item.mass_g))
+        pb.changeDynamics(body, -1, contactStiffness=k, contactDamping=c, physicsClientId=client)
     if spec.kind == "herb":
         # Friction anchors hold a resting contact where it is: without them a heap of
         # branched stems at rocket's friction creeps in the solver at 5-25 mm/s and never

@@ -28,6 +28,11 @@ class SimSettings:
     settle_fast_s: float = 1.0          # ... for this long, then `dt_s`
     settle_s: float = 1.8               # total settling time of a generated pile
     pour: bool = False                  # container piles poured as a dense random cloud
+    # Staple contacts as springs (0 = rigid, Bullet's default): the bending of a leg pressed
+    # at its tip, which a rigid staple wedged across the plates cannot do (sim/README.md,
+    # "Compliant staples"). Damping as a fraction of critical for one item's mass.
+    staple_stiffness_n_per_mm: float = 0.0
+    staple_damping_ratio: float = 1.0
 
     def __post_init__(self) -> None:
         if not 1e-5 <= self.dt_s <= 0.02:
@@ -36,11 +41,15 @@ class SimSettings:
             raise ValueError(f"solver_iterations must be in [1, 500], got {self.solver_iterations}")
         if self.length_per_mm <= 0 or self.mass_per_g <= 0:
             raise ValueError("unit scales must be positive")
+        if self.staple_stiffness_n_per_mm < 0 or self.staple_damping_ratio < 0:
+            raise ValueError("staple stiffness and damping ratio must be >= 0")
 
     def key(self) -> str:
         return (f"dt{self.dt_s:.6g}-it{self.solver_iterations}-L{self.length_per_mm:g}"
                 f"-M{self.mass_per_g:g}-s{self.settle_dt_s:.6g}-{self.settle_fast_s:g}"
-                f"-{self.settle_s:g}" + ("-pour" if self.pour else ""))
+                f"-{self.settle_s:g}" + ("-pour" if self.pour else "")
+                + (f"-k{self.staple_stiffness_n_per_mm:g}-z{self.staple_damping_ratio:g}"
+                   if self.staple_stiffness_n_per_mm > 0 else ""))
 
     # unit helpers ------------------------------------------------------------------
     def u(self, mm: float) -> float:
@@ -79,19 +88,26 @@ FINE120 = SimSettings(dt_s=1.0 / 2000.0, solver_iterations=120)
 ACCURATE10 = SimSettings(dt_s=1.0 / 1000.0, solver_iterations=10)
 ACCURATE60 = SimSettings(dt_s=1.0 / 1000.0, solver_iterations=60)
 ACCURATE240 = SimSettings(dt_s=1.0 / 1000.0, solver_iterations=240)
+# Compliant staples (session 8 probe): a 10 mm leg of 0.5 mm steel wire bends at 1.8 N/mm.
+SOFT = replace(ACCURATE, staple_stiffness_n_per_mm=1.8)
+SOFT30 = replace(SOFT, solver_iterations=30)
+SOFT240 = replace(SOFT, solver_iterations=240)
+SOFT_FINE = replace(SOFT, dt_s=1.0 / 2000.0)
 SI_NAIVE = SimSettings(length_per_mm=0.001, mass_per_g=0.001)
 FAST30 = SimSettings(solver_iterations=30)
 PRESETS = {"fast": FAST, "fast30": FAST30, "medium": MEDIUM, "accurate": ACCURATE,
            "accurate120": ACCURATE, "accurate30": ACCURATE30, "accurate10": ACCURATE10,
            "accurate60": ACCURATE60, "accurate240": ACCURATE240, "fine": FINE,
-           "fine120": FINE120, "si": SI_NAIVE}
+           "fine120": FINE120, "si": SI_NAIVE, "soft": SOFT, "soft30": SOFT30,
+           "soft240": SOFT240, "softfine": SOFT_FINE}
 
 
 def pile_settings(st: SimSettings) -> SimSettings:
     """Piles are generated the same way for every trial preset (same units), so presets
     are compared on identical piles and differ only in the pick."""
     return replace(st, dt_s=FAST.dt_s, solver_iterations=FAST.solver_iterations,
-                   settle_dt_s=FAST.settle_dt_s)
+                   settle_dt_s=FAST.settle_dt_s, staple_stiffness_n_per_mm=0.0,
+                   staple_damping_ratio=1.0)
 
 
 def preset(name: str) -> SimSettings:

@@ -82,9 +82,11 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="staple leg / herb branch length (default: the material's)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--physics", default="accurate",
-                   choices=["fast", "fast30", "medium", "accurate", "accurate30", "accurate120", "si"],
+                   choices=["fast", "fast30", "medium", "accurate", "accurate30", "accurate120", "si",
+                            "soft", "soft240"],
                    help="accurate (default): a converged grasp (sim/README.md); accurate30: the "
-                        "default until session 7; fast lifts fewer items")
+                        "default until session 7; fast lifts fewer items; soft: compliant "
+                        "staples, not converged in iterations")
 
 
 def register(cli: Cli) -> None:
