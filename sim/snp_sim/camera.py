@@ -64,8 +64,12 @@ class SimCamera:
         self.intrinsics = intrinsics
         self.noise = noise
         self.rgb = rgb
-        self._rng = np.random.default_rng([seed, 5])
+        self.reseed(seed)
         self.height_mm = station.layout.camera_height_mm
+
+    def reseed(self, seed: int) -> None:
+        """Depth noise from `seed` on, as in a camera built for that trial."""
+        self._rng = np.random.default_rng([seed, 5])
 
     def capture(self) -> DepthFrame:
         st = self.station.settings

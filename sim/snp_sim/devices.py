@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -28,10 +29,15 @@ class SimDiagnostics:
 
 
 class SimPileReset:
-    """`reset_pile(material, protrusion_mm, seed)`: rebuild the station around a pile."""
+    """`reset_pile(material, protrusion_mm, seed)`: rebuild the station around a pile.
 
-    def __init__(self, station: SimStation) -> None:
+    The noise generators (`reseed`) restart from the trial's seed too: an experiment worker
+    reuses one station for many trials, and a trial must not depend on which trials that
+    worker happened to run before it (it did: 2 of 46 repeated picks read 0.01 g apart)."""
+
+    def __init__(self, station: SimStation, reseed: Sequence[Any] = ()) -> None:
         self.station = station
+        self.reseed = tuple(reseed)
 
     def reset_pile(self, material: str, protrusion_mm: float | None, seed: int) -> dict[str, Any]:
         st = self.station
@@ -39,6 +45,8 @@ class SimPileReset:
                 protrusion_mm is not None and protrusion_mm != st.material.protrusion_mm):
             raise ValueError(f"this station simulates {st.material.key()}, not {material}")
         st.reset_pile(seed)
+        for device in self.reseed:
+            device.reseed(seed)
         return {"source": "sim", "pile_seed": seed, "material": st.material.key(),
                 "items": len(st.items), "pile_mass_g": float(st.item_mass_g.sum()),
                 "generate_wall_s": st.pile_generate_wall_s}
@@ -65,9 +73,11 @@ def sim_devices(material: str, protrusion_mm: float | None, seed: int, config: A
     from snp_host.orchestrator.devices import Devices
 
     st = sim_station(material, protrusion_mm, seed, config, settings, cache_dir)
+    camera = sim_camera(st, config.camera, seed=seed)
+    scale, pile_scale = SimScale(st, "tray", seed=seed), SimScale(st, "container", seed=seed)
     devices = Devices(
-        camera=sim_camera(st, config.camera, seed=seed), arm=SimArm(st), gripper=SimGripper(st),
-        scale=SimScale(st, "tray", seed=seed), pile_scale=SimScale(st, "container", seed=seed),
+        camera=camera, arm=SimArm(st), gripper=SimGripper(st), scale=scale, pile_scale=pile_scale,
         vibrator=SimVibrator(st), firmware_version="sim",
-        extras={"diagnostics": SimDiagnostics(st), "pile_reset": SimPileReset(st)})
+        extras={"diagnostics": SimDiagnostics(st),
+                "pile_reset": SimPileReset(st, reseed=(camera, scale, pile_scale))})
     return st, devices

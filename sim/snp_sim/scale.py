@@ -24,8 +24,12 @@ class SimScale:
         self.noise_g = noise_g
         self.rate_hz = rate_hz
         self.nonlinearity_frac = nonlinearity_frac
-        self._rng = np.random.default_rng([seed, 3 if platform == "container" else 4])
+        self.reseed(seed)
         self._tare_g = 0.0
+
+    def reseed(self, seed: int) -> None:
+        """Cell noise from `seed` on, as in a scale built for that trial."""
+        self._rng = np.random.default_rng([seed, 3 if self.platform == "container" else 4])
 
     def raw_load_g(self) -> float:
         st = self.station

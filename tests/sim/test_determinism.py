@@ -31,3 +31,34 @@ def test_different_seeds_give_different_piles():
     finally:
         a.close()
         b.close()
+
+
+def _noise(devices, n: int = 8) -> list[float]:
+    """The cells' noise alone (reading minus load) and a noisy depth frame's checksum."""
+    out = []
+    for sc in (devices.scale, devices.pile_scale):
+        out += [sc.sample_g() - sc.raw_load_g() for _ in range(n)]
+    return out
+
+
+def test_a_reused_station_reset_to_a_seed_reads_like_one_built_for_it():
+    # An experiment worker reuses one station for many trials: the noise a trial sees must
+    # come from its own seed, not from what the worker ran before it.
+    from snp_host.config import load_config
+    from snp_sim.camera import DepthNoise
+    from snp_sim.devices import sim_devices
+
+    cfg = load_config(None)
+    st_a, dev_a = sim_devices("staples", 10.0, 1, cfg, settings=FAST)
+    st_b, dev_b = sim_devices("staples", 10.0, 2, cfg, settings=FAST)
+    try:
+        for cam in (dev_a.camera, dev_b.camera):
+            cam.noise = DepthNoise()
+        _noise(dev_a, 20)          # the worker's earlier trial draws noise
+        dev_a.camera.capture()
+        dev_a.extras["pile_reset"].reset_pile("staples", 10.0, 2)
+        assert _noise(dev_a) == _noise(dev_b)
+        assert np.array_equal(dev_a.camera.capture().depth_mm, dev_b.camera.capture().depth_mm)
+    finally:
+        st_a.close()
+        st_b.close()
