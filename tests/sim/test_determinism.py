@@ -34,7 +34,7 @@ def test_different_seeds_give_different_piles():
 
 
 def _noise(devices, n: int = 8) -> list[float]:
-    """The cells' noise alone (reading minus load) and a noisy depth frame's checksum."""
+    """The two scales' noise alone: each reading minus the load it was taken on."""
     out = []
     for sc in (devices.scale, devices.pile_scale):
         out += [sc.sample_g() - sc.raw_load_g() for _ in range(n)]
