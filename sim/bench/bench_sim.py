@@ -98,13 +98,14 @@ def converge(args: argparse.Namespace) -> None:
         print(json.dumps({"preset": n, "picked_g": [r["picked_g"] for r in rs],
                           "lifted": [r["items"]["lifted"] for r in rs],
                           "dragged": [r["items"]["dragged"] for r in rs],
+                          "lost": [r["items"]["lost"] for r in rs],
                           "cpu_s": [round(r["timing"]["cpu_s"], 2) for r in rs]}))
     ref = _picked(runs[ref_name])
     for n, rs in runs.items():
         p = _picked(rs)
         print(f"{n}: picked {_summ(p)} g; lifted {_summ([r['items']['lifted'] for r in rs])}; "
               f"cpu {_summ([r['timing']['cpu_s'] for r in rs])} s; KS D vs {ref_name} "
-              f"{_ks(p, ref):.3f}")
+              f"{_ks(p, ref):.3f}; items lost {sum(r['items']['lost'] for r in rs)}")
 
 
 def _direct(job: tuple[float, float, int]) -> tuple[float, float, int, float, int, int]:

@@ -174,6 +174,7 @@ def generate_pile(spec: MaterialSpec, seed: int, st: SimSettings, container: Pla
         pb.setGravity(0, 0, -st.gravity, physicsClientId=client)
         pb.setPhysicsEngineParameter(fixedTimeStep=st.settle_dt_s,
                                      numSolverIterations=st.solver_iterations,
+                                     warmStartingFactor=st.warm_starting_factor,
                                      deterministicOverlappingPairs=1, physicsClientId=client)
         create_ground(client, st, container.floor_top_mm - container.floor_mm)
         walls: list[int] = []

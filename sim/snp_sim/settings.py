@@ -33,6 +33,10 @@ class SimSettings:
     # "Compliant staples"). Damping as a fraction of critical for one item's mass.
     staple_stiffness_n_per_mm: float = 0.0
     staple_damping_ratio: float = 1.0
+    # Fraction of last step's contact impulses the solver starts from. pybullet sets 0.1
+    # (Bullet's own default is 0.85), so a persistent wedge is re-solved from nearly zero
+    # every step; every figure before session 9 is at 0.1.
+    warm_starting_factor: float = 0.1
 
     def __post_init__(self) -> None:
         if not 1e-5 <= self.dt_s <= 0.02:
@@ -43,13 +47,16 @@ class SimSettings:
             raise ValueError("unit scales must be positive")
         if self.staple_stiffness_n_per_mm < 0 or self.staple_damping_ratio < 0:
             raise ValueError("staple stiffness and damping ratio must be >= 0")
+        if not 0.0 <= self.warm_starting_factor <= 1.0:
+            raise ValueError(f"warm_starting_factor must be in [0, 1], got {self.warm_starting_factor}")
 
     def key(self) -> str:
         return (f"dt{self.dt_s:.6g}-it{self.solver_iterations}-L{self.length_per_mm:g}"
                 f"-M{self.mass_per_g:g}-s{self.settle_dt_s:.6g}-{self.settle_fast_s:g}"
                 f"-{self.settle_s:g}" + ("-pour" if self.pour else "")
                 + (f"-k{self.staple_stiffness_n_per_mm:g}-z{self.staple_damping_ratio:g}"
-                   if self.staple_stiffness_n_per_mm > 0 else ""))
+                   if self.staple_stiffness_n_per_mm > 0 else "")
+                + (f"-w{self.warm_starting_factor:g}" if self.warm_starting_factor != 0.1 else ""))
 
     # unit helpers ------------------------------------------------------------------
     def u(self, mm: float) -> float:
@@ -93,13 +100,22 @@ SOFT = replace(ACCURATE, staple_stiffness_n_per_mm=1.8)
 SOFT30 = replace(SOFT, solver_iterations=30)
 SOFT240 = replace(SOFT, solver_iterations=240)
 SOFT_FINE = replace(SOFT, dt_s=1.0 / 2000.0)
+# Warm starting (session 9 probe): Bullet's 0.85 and full warm start, at 30 and 120 iterations.
+WARM30 = replace(ACCURATE30, warm_starting_factor=0.85)
+WARM120 = replace(ACCURATE, warm_starting_factor=0.85)
+WARM30X = replace(ACCURATE30, warm_starting_factor=1.0)
+# A 2 ms step (session 9 probe): half the solves per simulated second.
+COARSE = SimSettings(dt_s=1.0 / 500.0, solver_iterations=120)
+COARSE240 = replace(COARSE, solver_iterations=240)
 SI_NAIVE = SimSettings(length_per_mm=0.001, mass_per_g=0.001)
 FAST30 = SimSettings(solver_iterations=30)
 PRESETS = {"fast": FAST, "fast30": FAST30, "medium": MEDIUM, "accurate": ACCURATE,
            "accurate120": ACCURATE, "accurate30": ACCURATE30, "accurate10": ACCURATE10,
            "accurate60": ACCURATE60, "accurate240": ACCURATE240, "fine": FINE,
            "fine120": FINE120, "si": SI_NAIVE, "soft": SOFT, "soft30": SOFT30,
-           "soft240": SOFT240, "softfine": SOFT_FINE}
+           "soft240": SOFT240, "softfine": SOFT_FINE,
+           "warm30": WARM30, "warm120": WARM120, "warm30x": WARM30X,
+           "coarse": COARSE, "coarse240": COARSE240}
 
 
 def pile_settings(st: SimSettings) -> SimSettings:
@@ -107,7 +123,7 @@ def pile_settings(st: SimSettings) -> SimSettings:
     are compared on identical piles and differ only in the pick."""
     return replace(st, dt_s=FAST.dt_s, solver_iterations=FAST.solver_iterations,
                    settle_dt_s=FAST.settle_dt_s, staple_stiffness_n_per_mm=0.0,
-                   staple_damping_ratio=1.0)
+                   staple_damping_ratio=1.0, warm_starting_factor=FAST.warm_starting_factor)
 
 
 def preset(name: str) -> SimSettings:

@@ -148,6 +148,7 @@ class SimStation:
             pb.setGravity(0, 0, -st.gravity, physicsClientId=c)
             pb.setPhysicsEngineParameter(fixedTimeStep=st.dt_s,
                                          numSolverIterations=st.solver_iterations,
+                                         warmStartingFactor=st.warm_starting_factor,
                                          deterministicOverlappingPairs=1, physicsClientId=c)
             self._dt_s = st.dt_s   # the step in use (vibration runs at the pile's step)
             lay = self.layout
@@ -585,6 +586,7 @@ class SimStation:
 
     def _use_physics(self, st: SimSettings) -> None:
         pb.setPhysicsEngineParameter(fixedTimeStep=st.dt_s, numSolverIterations=st.solver_iterations,
+                                     warmStartingFactor=st.warm_starting_factor,
                                      physicsClientId=self.client)
         self._dt_s = st.dt_s
 
