@@ -124,6 +124,10 @@ class Material:
     pile: str = _f("area", choices=("area", "container"))
     spread_scale: float = _f(1.0, lo=0.0, hi=10.0, lo_open=True)
     insertion_mm: float | None = _f(None, lo=0.0, hi=500.0)  # overrides planner.insertion_mm
+    # Simulator only: herb stems as this many jointed pieces (1 = rigid) of this bending
+    # stiffness EI (sim/README.md, "Flexible stems").
+    sim_stem_pieces: int = _f(1, lo=1, hi=8)
+    sim_stem_rigidity_n_m2: float = _f(1.19e-4, lo=0.0, hi=1.0, lo_open=True)
 
 
 @dataclass(frozen=True)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -60,6 +61,9 @@ def sim_station(material: str, protrusion_mm: float | None, seed: int, config: A
     # simulated items follow it unless a trial asks for another length.
     spec = make_material(material, mat_cfg.protrusion_mm if protrusion_mm is None else protrusion_mm,
                          pile_mass_g=mat_cfg.pile_mass_g)
+    if spec.kind == "herb" and mat_cfg.sim_stem_pieces > 1:
+        settings = replace(settings, herb_stem_pieces=mat_cfg.sim_stem_pieces,
+                           herb_flexural_rigidity_n_m2=mat_cfg.sim_stem_rigidity_n_m2)
     g = config.gripper
     geo = GripperGeometry(plate_width_mm=g.plate_width_mm, plate_thickness_mm=g.plate_thickness_mm,
                           max_aperture_mm=g.max_aperture_mm)

@@ -191,9 +191,10 @@ def make_item(spec: MaterialSpec, rng: np.random.Generator) -> ItemShape:
     return principal_item(raw, spec.density_g_cm3)
 
 
-def principal_item(raw: list[tuple[np.ndarray, np.ndarray, float]],
-                   density_g_cm3: float) -> ItemShape:
-    """Mass (wire length x cross-section x density), COM and principal inertia of capsules."""
+def mass_properties(raw: list[tuple[np.ndarray, np.ndarray, float]], density_g_cm3: float
+                    ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    """Mass (g), COM (mm), principal moments (g mm^2) and axes (columns, right-handed) of
+    capsules (wire length x cross-section x density)."""
     rho = density_g_cm3 * 1e-3   # g/mm^3
     masses, centres, inertias = [], [], []
     for a, b, r in raw:
@@ -216,6 +217,13 @@ def principal_item(raw: list[tuple[np.ndarray, np.ndarray, float]],
     moments, axes = np.linalg.eigh(total)
     if np.linalg.det(axes) < 0:
         axes[:, 0] = -axes[:, 0]
+    return mass, com, moments, axes
+
+
+def principal_item(raw: list[tuple[np.ndarray, np.ndarray, float]],
+                   density_g_cm3: float) -> ItemShape:
+    """The item in its principal frame: origin at the COM, axes the principal axes."""
+    mass, com, moments, axes = mass_properties(raw, density_g_cm3)
     segs = []
     extent = 0.0
     for a, b, r in raw:

@@ -37,6 +37,11 @@ class SimSettings:
     # (Bullet's own default is 0.85), so a persistent wedge is re-solved from nearly zero
     # every step; every figure before session 9 is at 0.1.
     warm_starting_factor: float = 0.1
+    # Herb stems as this many jointed pieces with bending springs (1 = rigid, the default;
+    # sim/README.md, "Flexible stems"); EI in N m^2, damping a fraction of critical.
+    herb_stem_pieces: int = 1
+    herb_flexural_rigidity_n_m2: float = 1.19e-4   # a 3 mm soft-PVC stem, E = 0.03 GPa
+    herb_bending_damping_ratio: float = 0.5
 
     def __post_init__(self) -> None:
         if not 1e-5 <= self.dt_s <= 0.02:
@@ -47,6 +52,10 @@ class SimSettings:
             raise ValueError("unit scales must be positive")
         if self.staple_stiffness_n_per_mm < 0 or self.staple_damping_ratio < 0:
             raise ValueError("staple stiffness and damping ratio must be >= 0")
+        if not 1 <= self.herb_stem_pieces <= 8:
+            raise ValueError(f"herb_stem_pieces must be in [1, 8], got {self.herb_stem_pieces}")
+        if self.herb_flexural_rigidity_n_m2 <= 0 or self.herb_bending_damping_ratio < 0:
+            raise ValueError("herb flexural rigidity must be > 0 and its damping ratio >= 0")
         if not 0.0 <= self.warm_starting_factor <= 1.0:
             raise ValueError(f"warm_starting_factor must be in [0, 1], got {self.warm_starting_factor}")
 
@@ -56,7 +65,9 @@ class SimSettings:
                 f"-{self.settle_s:g}" + ("-pour" if self.pour else "")
                 + (f"-k{self.staple_stiffness_n_per_mm:g}-z{self.staple_damping_ratio:g}"
                    if self.staple_stiffness_n_per_mm > 0 else "")
-                + (f"-w{self.warm_starting_factor:g}" if self.warm_starting_factor != 0.1 else ""))
+                + (f"-w{self.warm_starting_factor:g}" if self.warm_starting_factor != 0.1 else "")
+                + (f"-stem{self.herb_stem_pieces}-EI{self.herb_flexural_rigidity_n_m2:g}"
+                   f"-zs{self.herb_bending_damping_ratio:g}" if self.herb_stem_pieces > 1 else ""))
 
     # unit helpers ------------------------------------------------------------------
     def u(self, mm: float) -> float:
@@ -107,6 +118,11 @@ WARM30X = replace(ACCURATE30, warm_starting_factor=1.0)
 # A 2 ms step (session 9 probe): half the solves per simulated second.
 COARSE = SimSettings(dt_s=1.0 / 500.0, solver_iterations=120)
 COARSE240 = replace(COARSE, solver_iterations=240)
+# Flexible herb stems (session 9): two jointed pieces of a soft LDPE stem. Explicit hinges at
+# 1 ms allow E up to about 0.16 GPa with two pieces; three pieces need E under 0.05 GPa.
+FLEX = replace(ACCURATE, herb_stem_pieces=2)
+FLEX240 = replace(FLEX, solver_iterations=240)
+FLEX30 = replace(FLEX, solver_iterations=30)
 SI_NAIVE = SimSettings(length_per_mm=0.001, mass_per_g=0.001)
 FAST30 = SimSettings(solver_iterations=30)
 PRESETS = {"fast": FAST, "fast30": FAST30, "medium": MEDIUM, "accurate": ACCURATE,
@@ -115,7 +131,8 @@ PRESETS = {"fast": FAST, "fast30": FAST30, "medium": MEDIUM, "accurate": ACCURAT
            "fine120": FINE120, "si": SI_NAIVE, "soft": SOFT, "soft30": SOFT30,
            "soft240": SOFT240, "softfine": SOFT_FINE,
            "warm30": WARM30, "warm120": WARM120, "warm30x": WARM30X,
-           "coarse": COARSE, "coarse240": COARSE240}
+           "coarse": COARSE, "coarse240": COARSE240,
+           "flex": FLEX, "flex240": FLEX240, "flex30": FLEX30}
 
 
 def pile_settings(st: SimSettings) -> SimSettings:
@@ -123,7 +140,8 @@ def pile_settings(st: SimSettings) -> SimSettings:
     are compared on identical piles and differ only in the pick."""
     return replace(st, dt_s=FAST.dt_s, solver_iterations=FAST.solver_iterations,
                    settle_dt_s=FAST.settle_dt_s, staple_stiffness_n_per_mm=0.0,
-                   staple_damping_ratio=1.0, warm_starting_factor=FAST.warm_starting_factor)
+                   staple_damping_ratio=1.0, warm_starting_factor=FAST.warm_starting_factor,
+                   herb_stem_pieces=1)
 
 
 def preset(name: str) -> SimSettings:

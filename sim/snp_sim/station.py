@@ -36,6 +36,15 @@ from snp_sim.piles import settled_pile
 from snp_sim.rest import poses, resting, velocities, window_speeds
 from snp_sim.servo import ServoLinkage
 from snp_sim.settings import ACCURATE, SimSettings, pile_settings
+from snp_sim.stems import (
+    FlexHerb,
+    apply_springs,
+    centre_of_mass_mm,
+    create_flexible_herb,
+    link_masses,
+)
+from snp_sim.stems import freeze as freeze_herb
+from snp_sim.stems import thaw as thaw_herb
 from snp_sim.trajectory import Trajectory
 
 
@@ -162,8 +171,17 @@ class SimStation:
             self.item_mass_g = np.array([it.mass_g for it in self.items])
             shapes: dict[int, tuple[int, int]] = {}
             self.bodies: list[int] = []
+            # Flexible herbs by item index (settings.herb_stem_pieces > 1): jointed stems.
+            self.flex: dict[int, FlexHerb] = {}
             colour = (0.75, 0.75, 0.78, 1) if self.material.kind == "staple" else (0.2, 0.6, 0.2, 1)
+            flexible = self.material.kind == "herb" and st.herb_stem_pieces > 1
             for i, it in enumerate(self.items):
+                if flexible:
+                    h = create_flexible_herb(c, it, self.material, st, pile.positions_mm[i],
+                                             pile.quats[i], colour)
+                    self.flex[i] = h
+                    self.bodies.append(h.body)
+                    continue
                 k = 0 if self.material.kind == "staple" else i
                 if k not in shapes:
                     shapes[k] = item_shapes(c, it, st, colour)
@@ -227,6 +245,8 @@ class SimStation:
             for _ in range(n):
                 self._apply_arm()
                 self._apply_servo()
+                if self.flex:
+                    apply_springs(c, self.flex.values())
                 pb.stepSimulation(physicsClientId=c)
                 self.sim_time_s += dt
                 self._step_index += 1
@@ -314,6 +334,10 @@ class SimStation:
             return
         for i in idx:
             b = self.bodies[i]
+            if i in self.flex:
+                freeze_herb(c, self.flex[i])
+                self._frozen[group].add(int(i))
+                continue
             pb.resetBaseVelocity(b, [0, 0, 0], [0, 0, 0], physicsClientId=c)
             pb.changeDynamics(b, -1, mass=0.0, physicsClientId=c)
             pb.setCollisionFilterGroupMask(b, -1, 0, 0, physicsClientId=c)
@@ -361,6 +385,9 @@ class SimStation:
         st = self.settings
         c = self.client
         for i in sorted(self._frozen[group]):
+            if i in self.flex:
+                thaw_herb(c, self.flex[i])
+                continue
             b = self.bodies[i]
             it = self.items[i]
             inertia = [st.m(v) * st.length_per_mm ** 2 for v in it.inertia_g_mm2]
@@ -567,7 +594,12 @@ class SimStation:
         # item that fell out onto the ground.
         pf = self.pile_platform
         inside = self._in_rect(self.item_positions_mm(), pf.centre_mm, pf.inner_mm)
-        shaken = [(b, m) for b, m, i in zip(self.bodies, masses, inside, strict=True) if i]
+        shaken = []
+        for i, (b, m) in enumerate(zip(self.bodies, masses, strict=True)):
+            if inside[i]:
+                # A jointed herb is shaken piece by piece, each by its own mass.
+                shaken += ([(b, link, lm) for link, lm in link_masses(self.flex[i])]
+                           if i in self.flex else [(b, -1, m)])
         for k in range(n):
             t = k * shake.dt_s
             turn = 2 * math.pi * 0.37 * t
@@ -575,10 +607,11 @@ class SimStation:
             acc_z = 0.3 * amp_mm * omega * omega * math.sin(2 * omega * t + 0.5)
             a = (acc * math.cos(turn), acc * math.sin(turn), acc_z)
             self._step_index = 1  # no freezing while shaking
-            for b, m in shaken:
+            for b, link, m in shaken:
                 # The container's frame accelerates by a: every item feels -m a (d'Alembert).
-                p, _ = pb.getBasePositionAndOrientation(b, physicsClientId=self.client)
-                pb.applyExternalForce(b, -1, [-m * st.u(a[0]), -m * st.u(a[1]), -m * st.u(a[2])],
+                p = (pb.getBasePositionAndOrientation(b, physicsClientId=self.client)[0] if link < 0
+                     else pb.getLinkState(b, link, physicsClientId=self.client)[0])
+                pb.applyExternalForce(b, link, [-m * st.u(a[0]), -m * st.u(a[1]), -m * st.u(a[2])],
                                       p, pb.WORLD_FRAME, physicsClientId=self.client)
             self.step(1)
         self._use_physics(st)
@@ -592,7 +625,10 @@ class SimStation:
 
     # ------------------------------------------------------------------ diagnostics
     def item_positions_mm(self) -> np.ndarray:
-        return poses(self.client, self.bodies, self.settings)[0]
+        pos = poses(self.client, self.bodies, self.settings)[0]
+        for i, h in self.flex.items():
+            pos[i] = centre_of_mass_mm(self.client, h, self.settings)
+        return pos
 
     def _in_rect(self, pos: np.ndarray, centre: tuple[float, float],
                  size: tuple[float, float], margin_mm: float = 0.0) -> np.ndarray:
