@@ -52,3 +52,17 @@ def test_sim_render_takes_the_camera_resolution_from_the_config(tmp_path):
     depth = cv2.imread(str(out), cv2.IMREAD_UNCHANGED)
     assert depth.shape == (240, 320)
     assert abs(int(depth[120, 160]) - 600) <= 3      # the same surface, half the pixels
+
+
+def test_every_physics_choice_of_the_cli_is_a_preset():
+    # The CLI keeps its own list (it imports snp_sim only inside its commands, so `snp` starts
+    # without pybullet); a choice that is not a preset would fail only when someone picks it.
+    import argparse
+
+    from snp_host.cli.cmd_sim import _common
+    from snp_sim.settings import PRESETS
+
+    p = argparse.ArgumentParser()
+    _common(p)
+    choices = next(a.choices for a in p._actions if a.dest == "physics")
+    assert choices and set(choices) <= set(PRESETS)

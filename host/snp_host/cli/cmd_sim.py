@@ -83,10 +83,10 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--physics", default="accurate",
                    choices=["fast", "fast30", "medium", "accurate", "accurate30", "accurate120", "si",
-                            "soft", "soft240"],
+                            "soft", "soft240", "flex", "flex240"],
                    help="accurate (default): a converged grasp (sim/README.md); accurate30: the "
                         "default until session 7; fast lifts fewer items; soft: compliant "
-                        "staples, not converged in iterations")
+                        "staples, not converged in iterations; flex: flexible herb stems")
 
 
 def register(cli: Cli) -> None:
