@@ -72,13 +72,15 @@ def _pair(args: argparse.Namespace, a: TrialSpec, b: TrialSpec, label_a: str,
 
 
 def compare(args: argparse.Namespace) -> None:
-    base = TrialSpec(material="staples", method=args.method, protrusion_mm=10.0)
+    base = TrialSpec(material="staples", method=args.method, protrusion_mm=10.0,
+                     cache_dir=args.cache_dir)
     _pair(args, replace(base, physics=args.physics), replace(base, physics="accurate"),
           args.physics, "accurate")
 
 
 def freeze(args: argparse.Namespace) -> None:
-    base = TrialSpec(material="staples", method=args.method, protrusion_mm=10.0)
+    base = TrialSpec(material="staples", method=args.method, protrusion_mm=10.0,
+                     cache_dir=args.cache_dir)
     _pair(args, base, replace(base, freeze=False), "freeze", "no-freeze")
 
 
