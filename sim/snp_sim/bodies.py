@@ -32,17 +32,17 @@ def _capsule_frame(a: np.ndarray, b: np.ndarray) -> tuple[list[float], list[floa
     return list((a + b) / 2), [float(v) for v in q], ln
 
 
-def item_shapes(client: int, item: ItemShape, st: SimSettings,
-                rgba: tuple[float, float, float, float]) -> tuple[int, int]:
-    """Collision and visual shape arrays of one item."""
+def capsule_shapes(client: int, segments: list[tuple[np.ndarray, np.ndarray, float]], st: SimSettings,
+                   rgba: tuple[float, float, float, float]) -> tuple[int, int]:
+    """Collision and visual shape arrays of capsules (a_mm, b_mm, radius_mm) in a body's frame."""
     pos, orn, radii, lengths = [], [], [], []
-    for seg in item.segments:
-        c, q, ln = _capsule_frame(np.array(seg.a_mm), np.array(seg.b_mm))
+    for a, b, r in segments:
+        c, q, ln = _capsule_frame(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
         pos.append([st.u(v) for v in c])
         orn.append(q)
-        radii.append(st.u(seg.radius_mm))
+        radii.append(st.u(r))
         lengths.append(st.u(ln))
-    n = len(item.segments)
+    n = len(segments)
     col = pb.createCollisionShapeArray([pb.GEOM_CAPSULE] * n, radii=radii, lengths=lengths,
                                        collisionFramePositions=pos,
                                        collisionFrameOrientations=orn, physicsClientId=client)
@@ -50,6 +50,12 @@ def item_shapes(client: int, item: ItemShape, st: SimSettings,
                                     visualFramePositions=pos, visualFrameOrientations=orn,
                                     rgbaColors=[list(rgba)] * n, physicsClientId=client)
     return col, vis
+
+
+def item_shapes(client: int, item: ItemShape, st: SimSettings,
+                rgba: tuple[float, float, float, float]) -> tuple[int, int]:
+    """Collision and visual shape arrays of one item."""
+    return capsule_shapes(client, [(g.a_mm, g.b_mm, g.radius_mm) for g in item.segments], st, rgba)
 
 
 def create_item(client: int, shapes: tuple[int, int], item: ItemShape, spec: MaterialSpec,

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as pb
 
-from snp_sim.bodies import _capsule_frame
+from snp_sim.bodies import capsule_shapes
 from snp_sim.materials import ItemShape, MaterialSpec, mass_properties
 from snp_sim.settings import SimSettings
 
@@ -85,23 +85,13 @@ def create_flexible_herb(client: int, item: ItemShape, spec: MaterialSpec, st: S
     cols, viss, masses, coms, orns, inertias = [], [], [], [], [], []
     bend_g_mm2, twist_g_mm2 = [], []     # each piece's smallest inertia across and along the stem
     axis = (cuts[1] - cuts[0]) / np.linalg.norm(cuts[1] - cuts[0])
+    perp = np.linalg.svd(np.eye(3) - np.outer(axis, axis))[0][:, :2]   # two axes across the stem
     for k, part in enumerate(parts):
         origin = cuts[k]
-        ps, qs, rs, ls = [], [], [], []
-        for a, b, r in part:
-            cc, q, ln = _capsule_frame(a - origin, b - origin)
-            ps.append([st.u(v) for v in cc])
-            qs.append(q)
-            rs.append(st.u(r))
-            ls.append(st.u(ln))
+        col, vis = capsule_shapes(client, [(a - origin, b - origin, r) for a, b, r in part], st, rgba)
+        cols.append(col)
+        viss.append(vis)
         m_g, com, moments, axes = mass_properties(part, spec.density_g_cm3)
-        cols.append(pb.createCollisionShapeArray([pb.GEOM_CAPSULE] * len(part), radii=rs, lengths=ls,
-                                                 collisionFramePositions=ps,
-                                                 collisionFrameOrientations=qs, physicsClientId=client))
-        viss.append(pb.createVisualShapeArray([pb.GEOM_CAPSULE] * len(part), radii=rs, lengths=ls,
-                                              visualFramePositions=ps, visualFrameOrientations=qs,
-                                              rgbaColors=[list(rgba)] * len(part),
-                                              physicsClientId=client))
         masses.append(st.m(m_g))
         rel = com - origin
         coms.append([st.u(v) for v in rel])
@@ -110,7 +100,6 @@ def create_flexible_herb(client: int, item: ItemShape, spec: MaterialSpec, st: S
         # A free piece turns about its own COM: its inertia there bounds how fast a hinge can
         # swing it, in any direction (products of inertia included).
         inv = np.linalg.inv(axes @ np.diag(moments) @ axes.T)
-        perp = np.linalg.svd(np.eye(3) - np.outer(axis, axis))[0][:, :2]
         twist_g_mm2.append(float(1.0 / (axis @ inv @ axis)))
         bend_g_mm2.append(float(1.0 / np.linalg.eigvalsh(perp.T @ inv @ perp).max()))
     base_world = np.asarray(pos_mm) + rot @ cuts[0]
@@ -128,9 +117,8 @@ def create_flexible_herb(client: int, item: ItemShape, spec: MaterialSpec, st: S
         pb.changeDynamics(body, link, lateralFriction=spec.friction, restitution=spec.restitution,
                           rollingFriction=st.u(spec.rolling_mm), spinningFriction=st.u(spec.rolling_mm),
                           frictionAnchor=1, linearDamping=0.0, angularDamping=0.0,
-                          jointDamping=0.0, physicsClientId=client)
-    for link in range(-1, n - 1):
-        pb.changeDynamics(body, link, localInertiaDiagonal=inertias[link + 1], physicsClientId=client)
+                          jointDamping=0.0, localInertiaDiagonal=inertias[link + 1],
+                          physicsClientId=client)
     joints = list(range(n - 1))
     _motors(client, body, joints, 0.0)
     piece_m = float(np.linalg.norm(cuts[1] - cuts[0])) / 1000.0
@@ -161,8 +149,6 @@ def _reduced(per_piece: list[float]) -> np.ndarray:
     rest of the chain only adds inertia)."""
     a, b = np.array(per_piece[:-1]), np.array(per_piece[1:])
     return a * b / (a + b)
-
-
 
 
 def _motors(client: int, body: int, joints: list[int], force: float,
