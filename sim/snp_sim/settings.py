@@ -118,8 +118,9 @@ WARM30X = replace(ACCURATE30, warm_starting_factor=1.0)
 # A 2 ms step (session 9 probe): half the solves per simulated second.
 COARSE = SimSettings(dt_s=1.0 / 500.0, solver_iterations=120)
 COARSE240 = replace(COARSE, solver_iterations=240)
-# Flexible herb stems (session 9): two jointed pieces of a soft LDPE stem. Explicit hinges at
-# 1 ms allow E up to about 0.16 GPa with two pieces; three pieces need E under 0.05 GPa.
+# Flexible herb stems (session 9): two jointed pieces of a soft-PVC stem (E = 0.03 GPa), the
+# stiffest every herb of seeds 300-311 passes the explicit hinge's bound with at 1 ms (E = 0.05
+# GPa fails 29 of 359 herbs; stems.py, MAX_OMEGA_DT).
 FLEX = replace(ACCURATE, herb_stem_pieces=2)
 FLEX240 = replace(FLEX, solver_iterations=240)
 FLEX30 = replace(FLEX, solver_iterations=30)
