@@ -46,15 +46,20 @@ $(VENV)/.stamp: pyproject.toml constraints.txt
 
 setup: deps venv
 
-build: setup $(BUILD_TARGETS)
+# Make caches what it finds in a directory the first time it looks, so Arduino core sources
+# that `deps` installs during this run stay "missing" to it (a fresh machine failed with
+# "No rule to make target .../core/wiring.o"). Everything that builds therefore runs in a
+# second make, started after setup.
+ifndef SNP_SETUP_DONE
+build native-test pytest test demo experiments: setup
+	@$(MAKE) --no-print-directory SNP_SETUP_DONE=1 $@
+else
+build: $(BUILD_TARGETS)
 
 native-test: build $(NATIVE_TEST_TARGETS)
 
 pytest: build
 	$(PY) -m pytest -q
-
-lint: venv
-	$(VENV)/bin/ruff check host sim protocol tests
 
 test: native-test pytest lint
 
@@ -63,6 +68,10 @@ demo: build
 
 experiments: build
 	$(PY) -m pytest -q -m slow
+endif
+
+lint: venv
+	$(VENV)/bin/ruff check host sim protocol tests
 
 clean:
 	rm -rf $(BUILD)
