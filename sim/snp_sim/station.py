@@ -189,6 +189,9 @@ class SimStation:
                                                pile.positions_mm[i], pile.quats[i]))
             self.gripper = create_gripper(c, self.gripper_geometry, st)
             self.sim_time_s = 0.0
+            # The freeze check runs every 8th step: counted from this reset, or a trial's
+            # outcome would depend on how many steps the trials before it on this station took.
+            self._step_index = 0
             self._frozen = {"pile": set(), "tray": set()}
             self._frozen_g = {"pile": 0.0, "tray": 0.0}
             self._rest_snap = {}

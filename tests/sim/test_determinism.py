@@ -6,20 +6,36 @@ from snp_sim.settings import FAST
 from snp_sim.station import SimStation
 
 
+def _pick_on(s: SimStation) -> tuple[np.ndarray, float]:
+    arm, g = SimArm(s), SimGripper(s)
+    arm.move_to(Pose(5.0, -3.0, 30.0, 60.0), 250.0)
+    g.move_to(40.0, 200.0)
+    arm.move_to(Pose(5.0, -3.0, 0.3, 60.0), 80.0)
+    g.move_to(0.0, 40.0)
+    arm.move_to(Pose(5.0, -3.0, 40.0, 60.0), 80.0)
+    return s.item_positions_mm(), s.aperture_mm()
+
+
 def _pick(seed: int) -> tuple[np.ndarray, float]:
     with SimStation("staples", seed=seed, protrusion_mm=8.0, settings=FAST) as s:
-        arm, g = SimArm(s), SimGripper(s)
-        arm.move_to(Pose(5.0, -3.0, 30.0, 60.0), 250.0)
-        g.move_to(40.0, 200.0)
-        arm.move_to(Pose(5.0, -3.0, 0.3, 60.0), 80.0)
-        g.move_to(0.0, 40.0)
-        arm.move_to(Pose(5.0, -3.0, 40.0, 60.0), 80.0)
-        return s.item_positions_mm(), s.aperture_mm()
+        return _pick_on(s)
 
 
 def test_a_pick_is_bitwise_repeatable_for_a_seed():
     pos_a, ap_a = _pick(5)
     pos_b, ap_b = _pick(5)
+    assert np.array_equal(pos_a, pos_b) and ap_a == ap_b
+
+
+def test_a_pick_does_not_depend_on_the_picks_before_it_on_the_station():
+    # Until session 10 the freeze check's every-8th-step phase ran on across resets, so an
+    # experiment's trial depended on which trials its worker had run before it.
+    pos_a, ap_a = _pick(5)
+    with SimStation("staples", seed=6, protrusion_mm=8.0, settings=FAST) as s:
+        _pick_on(s)
+        s.step(3)                   # leave the step count off the freeze check's phase
+        s.reset_pile(5)
+        pos_b, ap_b = _pick_on(s)
     assert np.array_equal(pos_a, pos_b) and ap_a == ap_b
 
 
