@@ -44,6 +44,11 @@ class ItemShape:
     mass_g: float
     inertia_g_mm2: tuple[float, float, float]   # principal moments
     extent_mm: float                            # radius of the bounding sphere about the COM
+    stem_segments: int = 1                      # herbs: the stem is segments[:stem_segments]
+
+    @property
+    def stem_length_mm(self) -> float:
+        return float(sum(g.length_mm for g in self.segments[:self.stem_segments]))
 
 
 @dataclass(frozen=True)
@@ -61,6 +66,9 @@ class MaterialSpec:
     crown_mm: float = 12.0      # staples
     restitution: float = 0.05
     rolling_mm: float = 0.0     # rolling resistance arm: stems with leaves do not roll freely
+    # Bullet's friction anchors hold a resting contact in place (a rocket heap creeps without
+    # them) but switch its rolling friction off: an anchored stem rolls on a floor forever.
+    friction_anchor: bool = False
 
     def __post_init__(self) -> None:
         if self.kind not in ("staple", "herb"):
@@ -76,7 +84,8 @@ class MaterialSpec:
         """Stable identifier used for pile caches."""
         return (f"{self.name}-l{self.protrusion_mm:g}-m{self.pile_mass_g:g}-d{self.wire_mm:g}"
                 f"-c{self.crown_mm:g}-f{self.friction:g}-r{self.density_g_cm3:g}"
-                f"-rr{self.rolling_mm:g}")
+                f"-rr{self.rolling_mm:g}"
+                + (f"-fa{int(self.friction_anchor)}" if self.kind == "herb" else ""))
 
 
 MATERIAL_NAMES = ("staples", "herbs-plastic", "herbs-plain", "rocket", "parsley")
@@ -93,9 +102,9 @@ def material(name: str, protrusion_mm: float | None = None,
         "herbs-plain": MaterialSpec("herbs-plain", "herb", 0.0, 30.0, "area", 1.2, 0.6,
                                     wire_mm=3.0, rolling_mm=0.5),
         "rocket": MaterialSpec("rocket", "herb", 12.0, 60.0, "area", 1.0, 0.9, wire_mm=1.6,
-                               rolling_mm=0.5),
+                               rolling_mm=0.5, friction_anchor=True),
         "parsley": MaterialSpec("parsley", "herb", 18.0, 60.0, "area", 1.0, 0.8, wire_mm=1.6,
-                                rolling_mm=0.5),
+                                rolling_mm=0.5, friction_anchor=True),
     }
     if name not in base:
         raise ValueError(f"unknown material {name!r}; choose from {', '.join(MATERIAL_NAMES)}")
@@ -152,8 +161,9 @@ def _branches(rng: np.random.Generator, start: np.ndarray, axis: np.ndarray, len
     return out
 
 
-def herb_segments(spec: MaterialSpec,
-                  rng: np.random.Generator) -> list[tuple[np.ndarray, np.ndarray, float]]:
+def herb_segments(spec: MaterialSpec, rng: np.random.Generator
+                  ) -> tuple[list[tuple[np.ndarray, np.ndarray, float]], int]:
+    """The herb's capsules and how many of the first ones make its stem."""
     r = spec.wire_mm / 2
     z = np.array([0, 0, 1.0])
     p = spec.protrusion_mm
@@ -168,7 +178,7 @@ def herb_segments(spec: MaterialSpec,
             segs.append((z * stalk, tip, r * 0.8))
             if p > 0:
                 segs += _branches(rng, z * stalk, d, ln, 2, p * 0.6, r * 0.6, None, (30, 70))
-        return segs
+        return segs, 1
     if spec.name == "rocket":
         stem = rng.uniform(60, 110)
         segs = [(np.zeros(3), z * stem, r)]
@@ -176,19 +186,43 @@ def herb_segments(spec: MaterialSpec,
             lobe_plane = _perp(z)
             segs += _branches(rng, np.zeros(3), z, stem, int(rng.integers(6, 11)), p,
                               r * 0.7, lobe_plane, (50, 80))
-        return segs
+        return segs, 1
     stem = rng.uniform(70, 100)
     segs = [(np.zeros(3), z * stem, r)]
     if p > 0:
         segs += _branches(rng, np.zeros(3), z, stem, int(rng.integers(4, 7)), p, r * 0.67,
                           None, (30, 70))
-    return segs
+    return _bowed(segs, z, stem, PLASTIC_STEM_KINK_DEG), 2
+
+
+# A moulded plastic stem is not a straight cylinder. A straight one rolls in Bullet for ever
+# (its rolling friction fails on three-point floor contacts), across the area and off the
+# table: plain-herb heaps lost stems at every pick until session 10. Bent by 8 degrees at its
+# middle, a stem rocks back instead (3 mm of bow on an 85 mm stem).
+PLASTIC_STEM_KINK_DEG = 8.0
+
+
+def _bowed(segs: list[tuple[np.ndarray, np.ndarray, float]], axis: np.ndarray, length: float,
+           kink_deg: float) -> list[tuple[np.ndarray, np.ndarray, float]]:
+    """The straight stem segs[0] (origin to axis * length) kinked at its middle, with the
+    branches rooted on its upper half turned with it: the stem becomes segs[0:2]."""
+    a, _, r = segs[0]
+    mid = a + axis * (length / 2)
+    turn = _rot(_perp(axis), math.radians(kink_deg))
+    out = [(a, mid, r), (mid, mid + turn @ (axis * (length / 2)), r)]
+    for ba, bb, br in segs[1:]:
+        if float((ba - a) @ axis) > length / 2:
+            ba, bb = mid + turn @ (ba - mid), mid + turn @ (bb - mid)
+        out.append((ba, bb, br))
+    return out
 
 
 def make_item(spec: MaterialSpec, rng: np.random.Generator) -> ItemShape:
     """One item (staples are all identical; herbs vary with `rng`)."""
-    raw = staple_segments(spec) if spec.kind == "staple" else herb_segments(spec, rng)
-    return principal_item(raw, spec.density_g_cm3)
+    if spec.kind == "staple":
+        return principal_item(staple_segments(spec), spec.density_g_cm3)
+    raw, stem = herb_segments(spec, rng)
+    return principal_item(raw, spec.density_g_cm3, stem_segments=stem)
 
 
 def mass_properties(raw: list[tuple[np.ndarray, np.ndarray, float]], density_g_cm3: float
@@ -221,7 +255,7 @@ def mass_properties(raw: list[tuple[np.ndarray, np.ndarray, float]], density_g_c
 
 
 def principal_item(raw: list[tuple[np.ndarray, np.ndarray, float]],
-                   density_g_cm3: float) -> ItemShape:
+                   density_g_cm3: float, stem_segments: int = 1) -> ItemShape:
     """The item in its principal frame: origin at the COM, axes the principal axes."""
     mass, com, moments, axes = mass_properties(raw, density_g_cm3)
     segs = []
@@ -231,7 +265,7 @@ def principal_item(raw: list[tuple[np.ndarray, np.ndarray, float]],
         pb = axes.T @ (b - com)
         extent = max(extent, float(np.linalg.norm(pa)) + r, float(np.linalg.norm(pb)) + r)
         segs.append(Segment(tuple(float(v) for v in pa), tuple(float(v) for v in pb), r))
-    return ItemShape(tuple(segs), mass, tuple(float(v) for v in moments), extent)
+    return ItemShape(tuple(segs), mass, tuple(float(v) for v in moments), extent, stem_segments)
 
 
 def pile_items(spec: MaterialSpec, seed: int) -> list[ItemShape]:

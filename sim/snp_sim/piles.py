@@ -157,7 +157,7 @@ def cloud_poses(items: list[ItemShape], region_mm: tuple[float, float],
 
 
 def _key(spec: MaterialSpec, seed: int, st: SimSettings, layout: str) -> str:
-    generator = "v4" if spec.pile == "container" else "v5-cloud-anchor-finish"   # v4 herbs: lattice tower
+    generator = "v4" if spec.pile == "container" else "v6-bow8-slump1ms"   # v4 herbs: lattice tower
     raw = f"{spec.key()}|{seed}|{st.key()}|{layout}|{generator}"
     return hashlib.sha1(raw.encode()).hexdigest()[:16]
 
@@ -218,16 +218,20 @@ def generate_pile(spec: MaterialSpec, seed: int, st: SimSettings, container: Pla
         if walls:
             for w in walls:
                 pb.removeBody(w, physicsClientId=client)
-        pb.setPhysicsEngineParameter(fixedTimeStep=st.dt_s, physicsClientId=client)
+        # A tipped-out heap slumps at 1 ms, not at the pile step: at 1/240 s a stem lying on
+        # the floor gets a three-point contact whose first point carries no load, and Bullet
+        # applies rolling friction at that point only, so stems rolled off the area for good.
+        dt_s = HERB_FINISH_DT_S if spec.pile == "area" else st.dt_s
+        pb.setPhysicsEngineParameter(fixedTimeStep=dt_s, physicsClientId=client)
         rest = max(0.0, st.settle_s - st.settle_fast_s)
-        for _ in range(int(round(rest / st.dt_s))):
+        for _ in range(int(round(rest / dt_s))):
             pb.stepSimulation(physicsClientId=client)
         if spec.pile == "area":
             # A tipped-out heap of long stems slumps for seconds; the trial must start from
             # rest, or it pays for (and picks from) a collapsing heap. Then the heap settles
-            # again at a 1 ms step: thin branches sink into each other at the pile step, and a
-            # finer trial step would push them apart (the heap rose by 9 mm in 0.4 s).
-            _settle_to_rest(client, bodies, st, st.dt_s, HERB_SETTLE_MAX_S)
+            # again at the trial's iterations: thin branches sink into each other at the
+            # pile's, and more would push them apart (the heap rose by 9 mm in 0.4 s).
+            _settle_to_rest(client, bodies, st, dt_s, HERB_SETTLE_MAX_S)
             pb.setPhysicsEngineParameter(fixedTimeStep=HERB_FINISH_DT_S,
                                          numSolverIterations=HERB_FINISH_ITERATIONS,
                                          physicsClientId=client)

@@ -2,7 +2,7 @@
 
 A rigid 70-100 mm stem that a plate pushes moves whole, so a spread shifts the entire tangle
 instead of separating it (sim/README.md, "Flexible stems"). Here the stem (the item's first
-segment) is cut into `pieces` equal lengths; each side branch rides on the piece its root lies
+segments, a polyline) is cut into `pieces` equal lengths; each side branch rides on the piece its root lies
 on. Pieces are Featherstone links joined by spherical joints. Each joint is a linear elastic
 hinge: torque -k r - c w, with r the joint's rotation vector, k = EI / L (beam bending over one
 piece length L), and c a fraction of critical damping for the child piece about its joint. The
@@ -62,17 +62,46 @@ def _quat_from_axes(axes: np.ndarray) -> list[float]:
 
 
 def stem_pieces(item: ItemShape, pieces: int) -> tuple[list[np.ndarray], list[list[tuple]]]:
-    """Cut points along the stem (pieces + 1, item frame, mm) and each piece's capsules."""
+    """Cut points along the stem (pieces + 1, item frame, mm) and each piece's capsules.
+
+    The stem (item.segments[:stem_segments], a polyline) is cut into equal arc lengths; each
+    side branch rides on the piece its root lies on."""
     segs = [(np.array(g.a_mm), np.array(g.b_mm), g.radius_mm) for g in item.segments]
-    a0, b0, r0 = segs[0]
-    length = float(np.linalg.norm(b0 - a0))
-    axis = (b0 - a0) / length
-    cuts = [a0 + axis * length * k / pieces for k in range(pieces + 1)]
-    parts: list[list[tuple]] = [[(cuts[k], cuts[k + 1], r0)] for k in range(pieces)]
-    for a, b, r in segs[1:]:
-        t = float((a - a0) @ axis) / length
-        parts[min(pieces - 1, max(0, int(t * pieces)))].append((a, b, r))
+    stem, branches = segs[:item.stem_segments], segs[item.stem_segments:]
+    lengths = np.array([float(np.linalg.norm(b - a)) for a, b, _ in stem])
+    starts = np.concatenate([[0.0], np.cumsum(lengths)])
+    total = float(starts[-1])
+
+    def at(s: float) -> np.ndarray:
+        i = min(len(stem) - 1, int(np.searchsorted(starts, s, side="right")) - 1)
+        a, b, _ = stem[i]
+        return a + (b - a) * ((s - starts[i]) / lengths[i])
+
+    marks = [total * k / pieces for k in range(pieces + 1)]
+    cuts = [at(s) for s in marks]
+    parts: list[list[tuple]] = []
+    for k in range(pieces):
+        lo, hi = marks[k], marks[k + 1]
+        part = []
+        for i, (_, _, r) in enumerate(stem):   # the stem's sub-segments inside [lo, hi]
+            s0, s1 = max(lo, starts[i]), min(hi, starts[i + 1])
+            if s1 - s0 > 1e-9:
+                part.append((at(s0) if s0 > starts[i] else stem[i][0],
+                             at(s1) if s1 < starts[i + 1] else stem[i][1], r))
+        parts.append(part)
+    for a, b, r in branches:
+        i = int(np.argmin([_point_segment_mm(a, sa, sb) for sa, sb, _ in stem]))
+        sa, sb, _ = stem[i]
+        t = float(np.clip((a - sa) @ (sb - sa) / lengths[i] ** 2, 0.0, 1.0))
+        s = starts[i] + t * lengths[i]
+        parts[min(pieces - 1, max(0, int(s / total * pieces)))].append((a, b, r))
     return cuts, parts
+
+
+def _point_segment_mm(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    d = b - a
+    t = float(np.clip((p - a) @ d / (d @ d), 0.0, 1.0))
+    return float(np.linalg.norm(p - (a + t * d)))
 
 
 def create_flexible_herb(client: int, item: ItemShape, spec: MaterialSpec, st: SimSettings,
@@ -84,7 +113,8 @@ def create_flexible_herb(client: int, item: ItemShape, spec: MaterialSpec, st: S
     rot = np.array(pb.getMatrixFromQuaternion(list(quat))).reshape(3, 3)
     cols, viss, masses, coms, orns, inertias = [], [], [], [], [], []
     bend_g_mm2, twist_g_mm2 = [], []     # each piece's smallest inertia across and along the stem
-    axis = (cuts[1] - cuts[0]) / np.linalg.norm(cuts[1] - cuts[0])
+    # Torsion is about the stem's chord: a bowed stem's pieces differ from it by half the bow.
+    axis = (cuts[-1] - cuts[0]) / np.linalg.norm(cuts[-1] - cuts[0])
     perp = np.linalg.svd(np.eye(3) - np.outer(axis, axis))[0][:, :2]   # two axes across the stem
     for k, part in enumerate(parts):
         origin = cuts[k]
@@ -116,12 +146,12 @@ def create_flexible_herb(client: int, item: ItemShape, spec: MaterialSpec, st: S
     for link in range(-1, n - 1):
         pb.changeDynamics(body, link, lateralFriction=spec.friction, restitution=spec.restitution,
                           rollingFriction=st.u(spec.rolling_mm), spinningFriction=st.u(spec.rolling_mm),
-                          frictionAnchor=1, linearDamping=0.0, angularDamping=0.0,
+                          frictionAnchor=int(spec.friction_anchor), linearDamping=0.0, angularDamping=0.0,
                           jointDamping=0.0, localInertiaDiagonal=inertias[link + 1],
                           physicsClientId=client)
     joints = list(range(n - 1))
     _motors(client, body, joints, 0.0)
-    piece_m = float(np.linalg.norm(cuts[1] - cuts[0])) / 1000.0
+    piece_m = item.stem_length_mm / n / 1000.0
     k_bend_n_m = st.herb_flexural_rigidity_n_m2 / piece_m
     bend_red, twist_red = _reduced(bend_g_mm2), _reduced(twist_g_mm2)
     # An explicit spring-damper is stable for w dt well under 1 (symplectic Euler: the spring

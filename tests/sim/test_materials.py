@@ -35,8 +35,10 @@ def test_pile_reaches_its_mass_within_one_item(name):
 
 def test_herbs_with_protrusions_have_branches_and_plain_ones_do_not():
     rng = np.random.default_rng(1)
-    assert len(make_item(material("herbs-plastic"), rng).segments) >= 5
-    assert len(make_item(material("herbs-plain"), rng).segments) == 1
+    branched = make_item(material("herbs-plastic"), rng)
+    assert len(branched.segments) >= branched.stem_segments + 4
+    plain = make_item(material("herbs-plain"), rng)
+    assert len(plain.segments) == plain.stem_segments == 2     # a bowed stem, nothing else
 
 
 def test_bad_material_is_rejected():

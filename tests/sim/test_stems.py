@@ -58,7 +58,7 @@ def test_a_clamped_stem_sags_by_its_moment_over_ei_per_length(world):
     child = pb.getLinkState(h.body, 0, physicsClientId=world)
     lever_m = FLEX.mm(math.dist(child[0][:2], child[4][:2])) / 1000
     weight_n = h.link_mass[1] / FLEX.mass_per_g / 1000 * 9.80665
-    k_n_m = FLEX.herb_flexural_rigidity_n_m2 / (item.segments[0].length_mm / 2 / 1000)
+    k_n_m = FLEX.herb_flexural_rigidity_n_m2 / (item.stem_length_mm / 2 / 1000)
     assert bend == pytest.approx(weight_n * lever_m / k_n_m, rel=0.02)
 
 
@@ -105,6 +105,12 @@ def test_the_station_config_turns_flexible_stems_on_and_the_heap_rests():
         assert st.settings.herb_stem_pieces == 2 and len(st.flex) == len(st.items)
         st.freeze_resting = False
         st.thaw()
+        # The heap was generated rigid: draped stems first sag into their bend (one herb of
+        # seed 300's heap by 3.2 mm in 0.2 s since session 10's unanchored stems), then rest.
+        before = st.item_positions_mm().copy()
+        st.step(200)
+        sag = np.linalg.norm(st.item_positions_mm() - before, axis=1)
+        assert np.median(sag) < 0.2 and sag.max() < 5.0
         before = st.item_positions_mm().copy()
         st.step(200)
         moved = np.linalg.norm(st.item_positions_mm() - before, axis=1)
