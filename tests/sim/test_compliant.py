@@ -5,19 +5,16 @@ from dataclasses import replace
 import numpy as np
 import pybullet as pb
 import pytest
-from snp_sim.bodies import create_ground, create_item, item_shapes
+from snp_sim.bodies import create_item, item_shapes
 from snp_sim.materials import make_item, material
 from snp_sim.settings import ACCURATE, SOFT, SimSettings, pile_settings
+
+from .conftest import floor_world
 
 
 def _sink_under_mm(st: SimSettings, load_n: float) -> tuple[float, int]:
     """How far a staple lying flat on a static floor sinks when pressed with `load_n`."""
-    c = pb.connect(pb.DIRECT)
-    try:
-        pb.setGravity(0, 0, -st.gravity, physicsClientId=c)
-        pb.setPhysicsEngineParameter(fixedTimeStep=st.dt_s, numSolverIterations=st.solver_iterations,
-                                     physicsClientId=c)
-        create_ground(c, st, 0.0)
+    with floor_world(st) as c:
         spec = material("staples", 10.0)
         item = make_item(spec, np.random.default_rng(0))
         body = create_item(c, item_shapes(c, item, st, (1, 1, 1, 1)), item, spec, st,
@@ -32,8 +29,6 @@ def _sink_under_mm(st: SimSettings, load_n: float) -> tuple[float, int]:
             pb.stepSimulation(physicsClientId=c)
         z1 = pb.getBasePositionAndOrientation(body, physicsClientId=c)[0][2]
         return st.mm(z0 - z1), len(pb.getContactPoints(body, physicsClientId=c))
-    finally:
-        pb.disconnect(c)
 
 
 def test_a_compliant_staple_sinks_by_load_over_its_contact_springs():

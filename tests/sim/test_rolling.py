@@ -12,10 +12,12 @@ from dataclasses import replace
 import numpy as np
 import pybullet as pb
 import pytest
-from snp_sim.bodies import create_ground, create_item, item_shapes
+from snp_sim.bodies import create_item, item_shapes
 from snp_sim.materials import PLASTIC_STEM_KINK_DEG, ItemShape, make_item, material, principal_item
 from snp_sim.settings import ACCURATE
 from snp_sim.station import SimStation
+
+from .conftest import floor_world
 
 
 def _straight(spec) -> ItemShape:
@@ -29,12 +31,7 @@ def _rolled_mm(anchor: bool, straight: bool, speed_mm_s: float = 200.0,
     st = ACCURATE
     spec = replace(material("herbs-plain"), friction_anchor=anchor)
     item = _straight(spec) if straight else make_item(spec, np.random.default_rng(0))
-    c = pb.connect(pb.DIRECT)
-    try:
-        pb.setGravity(0, 0, -st.gravity, physicsClientId=c)
-        pb.setPhysicsEngineParameter(fixedTimeStep=st.dt_s, numSolverIterations=st.solver_iterations,
-                                     physicsClientId=c)
-        create_ground(c, st, 0.0)
+    with floor_world(st) as c:
         r = item.segments[0].radius_mm
         # Lay the stem's chord along world x, so that rolling moves it along y.
         axis = np.array(item.segments[item.stem_segments - 1].b_mm) - np.array(item.segments[0].a_mm)
@@ -50,8 +47,6 @@ def _rolled_mm(anchor: bool, straight: bool, speed_mm_s: float = 200.0,
         y1 = pb.getBasePositionAndOrientation(body, physicsClientId=c)[0][1]
         v = pb.getBaseVelocity(body, physicsClientId=c)[0]
         return (y1 - y0) / st.u(1.0), float(np.linalg.norm(v)) / st.u(1.0)
-    finally:
-        pb.disconnect(c)
 
 
 def _quat_turning(a: np.ndarray, b: np.ndarray) -> np.ndarray:
