@@ -203,7 +203,7 @@ def make_bench_station(material: str, protrusion_mm, seed: int, config):
     return StationHandle(devices=devices, reset_pile=reset)
 
 
-def make_slow_bench_station(material: str, protrusion_mm, seed: int, config):
+def make_slow_bench_station(material: str, protrusion_mm, seed: int, config, reset_s: float = 0.02):
     """The bench station with a 20 ms pile reset, so that a kill lands mid-experiment."""
     import time as _time
 
@@ -211,11 +211,16 @@ def make_slow_bench_station(material: str, protrusion_mm, seed: int, config):
     reset = h.reset_pile
 
     def reset_slowly(trial_seed: int) -> dict:
-        _time.sleep(0.02)
+        _time.sleep(reset_s)
         return reset(trial_seed)
 
     h.reset_pile = reset_slowly
     return h
+
+
+def make_slower_bench_station(material: str, protrusion_mm, seed: int, config):
+    """Trials of about a second, like the simulator's, so a stop lands mid-trial."""
+    return make_slow_bench_station(material, protrusion_mm, seed, config, reset_s=1.0)
 
 
 def make_flat_bench_station(material: str, protrusion_mm, seed: int, config):

@@ -132,3 +132,57 @@ def test_targets_stay_inside_the_common_coverage_on_tenth_gram_steps():
         ts = _targets_in(lo, hi, (0.0, 0.3, 0.7, 1.0))
         assert ts and all(max(lo, 0.5) <= t <= hi and round(t * 10) == t * 10 for t in ts)
     assert _targets_in(3.0, 2.0, (0.5,)) == []
+
+
+def _parallel_cli_experiment(tmp_path, min_trials: int) -> tuple[subprocess.Popen, object]:
+    db, out = tmp_path / "t.db", tmp_path / "out"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([os.path.dirname(__file__), os.environ.get("PYTHONPATH", "")])}
+    cmd = [sys.executable, "-m", "snp_host.cli.main", "experiment", "h1", "--trials", "10", "--jobs", "2",
+           "--out", str(out), "--db", str(db), "--quiet", "--factory", "bench:make_slower_bench_station",
+           "--set", "vibrator.duration_s=0", "--set", "scale.weigh_held_open_loop=true",
+           "--set", "planner.insertion_mm=15"]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 90
+    while time.monotonic() < deadline:
+        time.sleep(0.1)
+        try:
+            if db.exists() and TrialStore(db).count() >= min_trials:
+                break
+        except Exception:
+            pass  # the schema may still be being created
+    return proc, db
+
+
+def _exit_code(proc: subprocess.Popen, timeout_s: float) -> int:
+    try:
+        return proc.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        pytest.fail(f"snp experiment did not exit within {timeout_s:g} s of the signal")
+
+
+def test_sigterm_stops_a_parallel_experiment_and_keeps_the_trials_under_way(tmp_path):
+    # In session 10 a second SIGTERM, sent while `snp experiment --jobs 2` was shutting its
+    # workers down, left it hanging for minutes: the handler raised inside the pool's shutdown.
+    proc, db = _parallel_cli_experiment(tmp_path, 4)
+    before = TrialStore(db).count()
+    proc.send_signal(signal.SIGTERM)
+    rc = _exit_code(proc, 20)
+    err = proc.stderr.read().decode()
+    assert rc == 130 and "stopped" in err and "resumes" in err, err
+    store = TrialStore(db)
+    (exp,) = store.experiments()
+    assert exp.status == "interrupted" and before <= store.count() < 100
+    assert store.completed_indices(exp.experiment_id) == {t.trial_index for t in store.trials()}
+
+
+def test_a_second_sigterm_ends_the_experiment_at_once(tmp_path):
+    proc, db = _parallel_cli_experiment(tmp_path, 4)
+    proc.send_signal(signal.SIGTERM)
+    time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)
+    t0 = time.monotonic()
+    assert _exit_code(proc, 20) == 130
+    assert time.monotonic() - t0 < 5.0          # not waiting for the trials under way (1 s each)
+    store = TrialStore(db)
+    assert store.completed_indices(store.experiments()[0].experiment_id) == {t.trial_index for t in store.trials()}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from snp_host.cli.registry import Cli
 
@@ -40,15 +41,37 @@ def _run(args: argparse.Namespace) -> int:
         except json.JSONDecodeError as exc:
             raise ValueError(f"--param {key}: not JSON: {exc}") from None
         kwargs[key] = tuple(v) if isinstance(v, list) else v
+    import multiprocessing
+    import os
     import signal
+    import threading
+
+    from snp_host.orchestrator.experiments.runner import ExperimentStopped
+
+    stop = threading.Event()
 
     def _term(signum: int, frame: object) -> None:
-        raise KeyboardInterrupt  # unwind: workers shut down, experiment marked interrupted
+        # An exception raised here lands wherever the main thread is, and inside the worker
+        # pool's shutdown it left the process hanging for ever: the first signal only asks for
+        # a stop (trials under way finish and are stored), a second one ends it at once, like
+        # a kill -9, which loses no committed trial either.
+        if not stop.is_set():
+            stop.set()
+            return
+        for child in multiprocessing.active_children():
+            child.kill()
+        os._exit(130)
 
     signal.signal(signal.SIGTERM, _term)
-    res = run_experiment(args.name, db, out, trials=args.trials, jobs=args.jobs, seed=args.seed,
-                         config=cfg, factory=args.factory, progress=not args.quiet,
-                         protocol_kwargs=kwargs)
+    signal.signal(signal.SIGINT, _term)
+    try:
+        res = run_experiment(args.name, db, out, trials=args.trials, jobs=args.jobs, seed=args.seed,
+                             config=cfg, factory=args.factory, progress=not args.quiet,
+                             stop_event=stop, protocol_kwargs=kwargs)
+    except ExperimentStopped as exc:
+        print(f"snp: experiment {exc} stopped; its stored trials are kept, and the same command "
+              "resumes it", file=sys.stderr)
+        return 130
     tp = res.summary["throughput"]
     print(f"{res.name} {res.experiment_id}: {res.n_trials} trials ({res.n_ok} ok, {res.n_run_now} run now) "
           f"in {res.wall_s:.0f} s; median {tp['median_wall_s']:.2f} s/trial")

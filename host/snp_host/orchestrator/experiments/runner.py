@@ -222,8 +222,9 @@ def _run_phase(todo: list[TrialSpec], eid: str, models: dict[str, Any], st: Tria
         for f in finished:
             store(f.result(), pending.pop(f))
         if stop_event is not None and stop_event.is_set():
-            for f in pending:
-                f.cancel()
+            # Queued trials are dropped; those already running finish and are kept.
+            for f in [f for f in pending if not f.cancel()]:
+                store(f.result(), pending[f])
             raise ExperimentStopped(eid)
     return n
 
