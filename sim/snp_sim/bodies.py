@@ -15,21 +15,28 @@ from snp_sim.materials import ItemShape, MaterialSpec
 from snp_sim.settings import SimSettings
 
 
+def quat_turning(a: np.ndarray, b: np.ndarray) -> list[float]:
+    """The shortest rotation (xyzw) taking unit vector `a` onto unit vector `b`."""
+    axis = np.cross(a, b)
+    s = float(np.linalg.norm(axis))
+    if s < 1e-9:
+        if float(a @ b) > 0:
+            return [0.0, 0.0, 0.0, 1.0]
+        # Opposite: half a turn about any axis across `a` (about x for a = z).
+        p = np.cross([0.0, 1.0, 0.0], a)
+        if np.linalg.norm(p) < 1e-9:
+            p = np.cross([1.0, 0.0, 0.0], a)
+        return [*(float(v) for v in p / np.linalg.norm(p)), 0.0]
+    ang = math.atan2(s, float(a @ b))
+    axis = axis / s
+    return [float(v) for v in (*(axis * math.sin(ang / 2)), math.cos(ang / 2))]
+
+
 def _capsule_frame(a: np.ndarray, b: np.ndarray) -> tuple[list[float], list[float], float]:
     """Centre, orientation (capsule axis = local z) and length of a segment."""
     d = b - a
     ln = float(np.linalg.norm(d))
-    u = d / ln
-    z = np.array([0.0, 0, 1])
-    axis = np.cross(z, u)
-    s = float(np.linalg.norm(axis))
-    if s < 1e-9:
-        q = [0.0, 0, 0, 1] if u[2] > 0 else [1.0, 0, 0, 0]
-    else:
-        ang = math.atan2(s, float(z @ u))
-        axis = axis / s
-        q = [*(axis * math.sin(ang / 2)), math.cos(ang / 2)]
-    return list((a + b) / 2), [float(v) for v in q], ln
+    return list((a + b) / 2), quat_turning(np.array([0.0, 0, 1]), d / ln), ln
 
 
 def capsule_shapes(client: int, segments: list[tuple[np.ndarray, np.ndarray, float]], st: SimSettings,

@@ -12,7 +12,7 @@ from dataclasses import replace
 import numpy as np
 import pybullet as pb
 import pytest
-from snp_sim.bodies import create_item, item_shapes
+from snp_sim.bodies import create_item, item_shapes, quat_turning
 from snp_sim.materials import PLASTIC_STEM_KINK_DEG, ItemShape, make_item, material, principal_item
 from snp_sim.settings import ACCURATE
 from snp_sim.station import SimStation
@@ -35,7 +35,7 @@ def _rolled_mm(anchor: bool, straight: bool, speed_mm_s: float = 200.0,
         r = item.segments[0].radius_mm
         # Lay the stem's chord along world x, so that rolling moves it along y.
         axis = np.array(item.segments[item.stem_segments - 1].b_mm) - np.array(item.segments[0].a_mm)
-        q = _quat_turning(axis / np.linalg.norm(axis), np.array([1.0, 0.0, 0.0]))
+        q = np.array(quat_turning(axis / np.linalg.norm(axis), np.array([1.0, 0.0, 0.0])))
         body = create_item(c, item_shapes(c, item, st, (1, 1, 1, 1)), item, spec, st,
                            np.array([0.0, 0.0, r + 0.1]), q)
         for _ in range(300):
@@ -47,15 +47,6 @@ def _rolled_mm(anchor: bool, straight: bool, speed_mm_s: float = 200.0,
         y1 = pb.getBasePositionAndOrientation(body, physicsClientId=c)[0][1]
         v = pb.getBaseVelocity(body, physicsClientId=c)[0]
         return (y1 - y0) / st.u(1.0), float(np.linalg.norm(v)) / st.u(1.0)
-
-
-def _quat_turning(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    axis = np.cross(a, b)
-    s = float(np.linalg.norm(axis))
-    if s < 1e-9:
-        return np.array([0.0, 0.0, 0.0, 1.0]) if a @ b > 0 else np.array([0.0, 0.0, 1.0, 0.0])
-    ang = float(np.arctan2(s, a @ b))
-    return np.array([*(axis / s * np.sin(ang / 2)), np.cos(ang / 2)])
 
 
 @pytest.mark.parametrize("anchor", [False, True])
