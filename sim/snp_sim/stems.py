@@ -90,18 +90,18 @@ def stem_pieces(item: ItemShape, pieces: int) -> tuple[list[np.ndarray], list[li
                              at(s1) if s1 < starts[i + 1] else stem[i][1], r))
         parts.append(part)
     for a, b, r in branches:
-        i = int(np.argmin([_point_segment_mm(a, sa, sb) for sa, sb, _ in stem]))
-        sa, sb, _ = stem[i]
-        t = float(np.clip((a - sa) @ (sb - sa) / lengths[i] ** 2, 0.0, 1.0))
-        s = starts[i] + t * lengths[i]
+        near = [_nearest_on_segment(a, sa, sb) for sa, sb, _ in stem]   # (distance, t) on each
+        i = int(np.argmin([d for d, _ in near]))
+        s = starts[i] + near[i][1] * lengths[i]
         parts[min(pieces - 1, max(0, int(s / total * pieces)))].append((a, b, r))
     return cuts, parts
 
 
-def _point_segment_mm(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+def _nearest_on_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    """Distance from `p` to segment a-b, and where along it (0..1) the nearest point lies."""
     d = b - a
     t = float(np.clip((p - a) @ d / (d @ d), 0.0, 1.0))
-    return float(np.linalg.norm(p - (a + t * d)))
+    return float(np.linalg.norm(p - (a + t * d))), t
 
 
 def create_flexible_herb(client: int, item: ItemShape, spec: MaterialSpec, st: SimSettings,
