@@ -88,18 +88,23 @@ RUNNER = textwrap.dedent("""
 """)
 
 
-def test_experiment_killed_with_sigkill_resumes_where_it_stopped(tmp_path, cfg):
-    db, out = tmp_path / "t.db", tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-c", RUNNER, str(db), str(out), os.path.dirname(__file__)])
-    deadline = time.monotonic() + 60
+def _wait_for_trials(db, n: int, timeout_s: float) -> None:
+    """Until the store another process writes holds `n` trials (or the time is up)."""
+    deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         time.sleep(0.1)
         if db.exists():
             try:
-                if TrialStore(db).count() >= 20:
-                    break
+                if TrialStore(db).count() >= n:
+                    return
             except Exception:
-                pass  # the first process may still be creating the schema
+                pass  # the other process may still be creating the schema
+
+
+def test_experiment_killed_with_sigkill_resumes_where_it_stopped(tmp_path, cfg):
+    db, out = tmp_path / "t.db", tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-c", RUNNER, str(db), str(out), os.path.dirname(__file__)])
+    _wait_for_trials(db, 20, 60)
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=10)
     store = TrialStore(db)
@@ -142,14 +147,7 @@ def _parallel_cli_experiment(tmp_path, min_trials: int) -> tuple[subprocess.Pope
            "--set", "vibrator.duration_s=0", "--set", "scale.weigh_held_open_loop=true",
            "--set", "planner.insertion_mm=15"]
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    deadline = time.monotonic() + 90
-    while time.monotonic() < deadline:
-        time.sleep(0.1)
-        try:
-            if db.exists() and TrialStore(db).count() >= min_trials:
-                break
-        except Exception:
-            pass  # the schema may still be being created
+    _wait_for_trials(db, min_trials, 90)
     return proc, db
 
 
