@@ -70,6 +70,9 @@ class GripperConfig:
 class ArmConfig:
     travel_speed_mm_s: float = _f(250.0, lo=0.0, hi=5000.0, lo_open=True)
     descend_speed_mm_s: float = _f(80.0, lo=0.0, hi=5000.0, lo_open=True)
+    # The descent is guarded: it stops where the plates bear this upward force (0 = not
+    # guarded, the plates are driven to the insertion depth whatever is under them).
+    descend_stop_force_n: float = _f(10.0, lo=0.0, hi=200.0)
     lift_speed_mm_s: float = _f(80.0, lo=0.0, hi=5000.0, lo_open=True)
     shake_amplitude_mm: float = _f(4.0, lo=0.0, hi=50.0)
     shake_cycles: int = _f(3, lo=0, hi=50)

@@ -94,8 +94,13 @@ class Pose:
 
 @runtime_checkable
 class Arm(Protocol):
-    def move_to(self, pose: Pose, speed_mm_s: float) -> Pose:
-        """Move and block until reached; returns the pose reached; raises DeviceError."""
+    def move_to(self, pose: Pose, speed_mm_s: float, stop_force_n: float | None = None) -> Pose:
+        """Move and block until reached; returns the pose reached; raises DeviceError.
+
+        With `stop_force_n`, a guarded move: it also ends, without error, once the plates
+        bear that much upward contact force (landing on material), and the pose returned says
+        where. Rigid material under a plate tip cannot be pushed through.
+        """
         ...
 
     def pose(self) -> Pose: ...

@@ -40,8 +40,10 @@ class SimArm:
         if not all(math.isfinite(v) for v in (pose.x_mm, pose.y_mm, pose.z_mm, pose.yaw_deg)):
             raise ValueError(f"pose must be finite, got {pose}")
 
-    def move_to(self, pose: Pose, speed_mm_s: float) -> Pose:
+    def move_to(self, pose: Pose, speed_mm_s: float, stop_force_n: float | None = None) -> Pose:
         self._check(pose, speed_mm_s)
+        if stop_force_n is not None and not (math.isfinite(stop_force_n) and stop_force_n > 0):
+            raise ValueError(f"stop_force_n must be a positive number of newtons, got {stop_force_n}")
         st = self.station
         self._stopped = False
         start = st.arm_trajectory().sample(st.sim_time_s)[0]
@@ -53,7 +55,7 @@ class SimArm:
         st.set_arm_trajectory(traj)
         end = st.arm_trajectory().end_time_s()
         while st.sim_time_s < end and not self._stopped:
-            st.step(1)
+            self._step_guarded(stop_force_n)
         # Let the servo loop converge (at most 0.3 s).
         settle_end = st.sim_time_s + 0.3
         while not self._stopped and st.sim_time_s < settle_end:
@@ -61,7 +63,7 @@ class SimArm:
             if (math.dist((reached.x_mm, reached.y_mm, reached.z_mm), goal[:3]) < self.tolerance_mm
                     and abs(reached.yaw_deg - goal[3]) < 0.5):
                 break
-            st.step(1)
+            self._step_guarded(stop_force_n)
         reached = self.pose()
         if self._stopped:
             return reached
@@ -69,6 +71,14 @@ class SimArm:
         if err > 10 * self.tolerance_mm:
             raise DeviceError(f"arm blocked {err:.1f} mm short of {pose} (collision)")
         return reached
+
+    def _step_guarded(self, stop_force_n: float | None) -> None:
+        self.station.step(1)
+        # Why a guard: the solver cannot hold the arm off a light item pinned under a plate
+        # tip, so an unguarded arm passes through it and the item is later shot out
+        # (sim/README.md, "Crushed under the plate tips"). The plates rest where they land.
+        if stop_force_n is not None and self.station.plate_lift_force_n() > stop_force_n:
+            self.stop()
 
     def stop(self) -> None:
         """Hold where the arm is now (safe from another thread: takes effect next step)."""

@@ -531,6 +531,17 @@ class SimStation:
         self._between = self.items_between_plates()
 
     # ------------------------------------------------------------------ loads
+    def plate_lift_force_n(self) -> float:
+        """Upward contact force on the two plates (normal and friction), newtons: what a
+        wrist force sensor reads as the plate tips land on something."""
+        st = self.settings
+        fz = 0.0
+        for cp in pb.getContactPoints(bodyA=self.gripper, physicsClientId=self.client):
+            if cp[3] in (J_LEFT, J_RIGHT):
+                # Force on A (the plate) from B: along the normal on B (B -> A), plus friction.
+                fz += cp[9] * cp[7][2] + cp[10] * cp[11][2] + cp[12] * cp[13][2]
+        return fz / st.force(1.0)
+
     def _platform_load_g(self, pf: object, name: str) -> float:
         """Vertical force the platform bears from everything touching it, as grams.
 

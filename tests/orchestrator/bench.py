@@ -62,7 +62,7 @@ class BenchArm:
         self._stop = threading.Event()
         self.delay_s = 0.0
 
-    def move_to(self, pose: Pose, speed_mm_s: float) -> Pose:
+    def move_to(self, pose: Pose, speed_mm_s: float, stop_force_n: float | None = None) -> Pose:
         if "arm_fault" in self.ledger.faults:
             raise DeviceError("arm: joint limit")
         t_end = time.monotonic() + self.delay_s
@@ -72,6 +72,8 @@ class BenchArm:
             time.sleep(0.002)
         if "arm_short" in self.ledger.faults:
             pose = Pose(pose.x_mm, pose.y_mm, pose.z_mm + 20.0, pose.yaw_deg)
+        if stop_force_n is not None and "arm_lands" in self.ledger.faults:
+            pose = Pose(pose.x_mm, pose.y_mm, pose.z_mm + 8.0, pose.yaw_deg)  # on material
         self._pose = pose
         self.ledger.log.append(f"arm {pose.x_mm:.0f},{pose.y_mm:.0f},{pose.z_mm:.0f}")
         return pose

@@ -55,6 +55,25 @@ def test_spread_stopped_by_material_is_recorded_not_hidden(cfg):
     assert rec.spread_reached_max is False and rec.spread_max_mm == pytest.approx(55.0)
 
 
+def test_a_descent_that_lands_on_material_picks_from_there_and_records_it(cfg):
+    assert cfg.arm.descend_stop_force_n > 0            # the shipped config guards the descent
+    rec, _, _ = run(cfg, method="fp")
+    assert rec.status is Status.OK and rec.tip_z_reached_mm == pytest.approx(rec.plan.tip_z_mm)
+    rec, _, _ = run(cfg, faults={"arm_lands"}, method="fp")
+    assert rec.status is Status.OK, rec.error
+    assert rec.tip_z_reached_mm == pytest.approx(rec.plan.tip_z_mm + 8.0)
+
+
+def test_with_the_guard_off_the_descent_is_a_plain_move(cfg):
+    from dataclasses import replace
+
+    unguarded = replace(cfg, arm=replace(cfg.arm, descend_stop_force_n=0.0))
+    devices, ledger = bench_devices()
+    ledger.faults.add("arm_lands")          # the bench lands only a guarded move
+    rec = PickCycle(devices, unguarded).run(PickRequest(method="fp", material="staples", aperture_mm=40.0))
+    assert rec.status is Status.OK and rec.tip_z_reached_mm == pytest.approx(rec.plan.tip_z_mm)
+
+
 @pytest.mark.parametrize("fault, status, phase", [
     ("stall_open", Status.APERTURE_NOT_REACHED, "approach"),
     ("pile_unsettled", Status.SCALE_NOT_SETTLED, "weigh_before"),

@@ -58,7 +58,7 @@ def test_migrations_upgrade_an_old_store_and_refuse_a_newer_one(tmp_path):
     store = TrialStore(p)
     assert store.schema_version == SCHEMA_VERSION
     cols = [r[1] for r in store._db.execute("PRAGMA table_info(trials)")]
-    assert "cell" in cols
+    assert "cell" in cols and "tip_z_reached_mm" in cols
     store.close()
     db = sqlite3.connect(p)
     db.execute(f"PRAGMA user_version = {SCHEMA_VERSION + 1}")

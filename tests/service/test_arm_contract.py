@@ -111,10 +111,10 @@ class _SlowStartArm:
         self.entered = threading.Event()
         self.go = threading.Event()
 
-    def move_to(self, pose: Pose, speed_mm_s: float) -> Pose:
+    def move_to(self, pose: Pose, speed_mm_s: float, stop_force_n: float | None = None) -> Pose:
         self.entered.set()
         self.go.wait(5.0)
-        return self.arm.move_to(pose, speed_mm_s)
+        return self.arm.move_to(pose, speed_mm_s, stop_force_n)
 
     def pose(self) -> Pose:
         return self.arm.pose()
@@ -174,3 +174,17 @@ def test_a_viewer_cannot_serve_the_arm(sim_arm, port, sessions, credentials):
             ZenohArm(station, "s1", wait_agent_s=1.0)
     finally:
         impostor.close()
+
+
+def test_a_guarded_move_lands_through_the_agent_and_a_bad_guard_is_rejected(arm_pair):
+    arm, _, _ = arm_pair
+    arm.move_to(Pose(0.0, 120.0, 20.0, 0.0), 300.0)      # beside the container, bare ground
+    before = arm.pose()
+    with pytest.raises(ValueError, match="stop_force_n"):
+        arm.move_to(Pose(0.0, 120.0, -12.0, 0.0), 100.0, -1.0)
+    assert arm.pose() == before
+    # The plates' tips land on the ground (top at -10.5 mm) short of the -14 mm goal: the
+    # reply is the pose where they landed, not an error.
+    landed = arm.move_to(Pose(0.0, 120.0, -14.0, 0.0), 100.0, 10.0)
+    assert landed.z_mm == pytest.approx(-10.5, abs=1.0)
+    arm.move_to(Pose(0.0, 120.0, 20.0, 0.0), 300.0)

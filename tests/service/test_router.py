@@ -63,7 +63,7 @@ def _fleet_checks(port: int, tmp_path: Path, sessions) -> None:
 class _StillArm:
     """An arm that is parked: enough to check the contract's keys pass the router's ACL."""
 
-    def move_to(self, pose, speed_mm_s):
+    def move_to(self, pose, speed_mm_s, stop_force_n=None):
         raise ValueError("parked")
 
     def pose(self):

@@ -62,6 +62,7 @@ class _Trial:
     predicted_sd_g: float | None = None
     plan: PlanSummary | None = None
     aperture_reached_mm: float | None = None
+    tip_z_reached_mm: float | None = None
     spread_max_mm: float | None = None
     spread_reached_max: bool | None = None
     grasp_final_mm: float | None = None
@@ -322,7 +323,7 @@ class PickCycle:
             above = min(safe, plan.top_z_mm + cfg.geometry.approach_clearance_mm)
             if above > plan.tip_z_mm + 1.0:
                 self._move(Pose(plan.x_mm, plan.y_mm, above, yaw), cfg.arm.travel_speed_mm_s)
-            self._move(Pose(plan.x_mm, plan.y_mm, plan.tip_z_mm, yaw), cfg.arm.descend_speed_mm_s)
+            self._descend(t, Pose(plan.x_mm, plan.y_mm, plan.tip_z_mm, yaw))
         if spread:
             with self._phase(t, "spread"):
                 mat = cfg.material(t.req.material)
@@ -386,6 +387,25 @@ class PickCycle:
             raise TrialAborted(Status.SCALE_NOT_SETTLED,
                                f"{which} scale not settled within {s.timeout_s:g} s (std {r.std_g:.3f} g > {s.settle_std_g:g} g)")
         return float(r.mass_g)
+
+    def _descend(self, t: _Trial, pose: Pose) -> None:
+        """To the insertion depth, guarded: the plates may land on material above it, and the
+        pick goes on from there (recorded as tip_z_reached_mm)."""
+        cfg = self.config.arm
+        if cfg.descend_stop_force_n <= 0:
+            t.tip_z_reached_mm = self._move(pose, cfg.descend_speed_mm_s).z_mm
+            return
+        start_z = self.devices.arm.pose().z_mm
+        reached = self._call("arm", self.devices.arm.move_to, pose, cfg.descend_speed_mm_s,
+                             cfg.descend_stop_force_n)
+        self._check_stop()
+        off_xy = max(abs(reached.x_mm - pose.x_mm), abs(reached.y_mm - pose.y_mm))
+        if (off_xy > ARM_POSITION_TOLERANCE_MM or reached.z_mm < pose.z_mm - ARM_POSITION_TOLERANCE_MM
+                or reached.z_mm > start_z + ARM_POSITION_TOLERANCE_MM):
+            raise TrialAborted(Status.ARM_ERROR,
+                               f"guarded descent ended at ({reached.x_mm:.1f}, {reached.y_mm:.1f}, "
+                               f"{reached.z_mm:.1f}) for ({pose.x_mm:.1f}, {pose.y_mm:.1f}, {pose.z_mm:.1f}) mm")
+        t.tip_z_reached_mm = reached.z_mm
 
     def _move(self, pose: Pose, speed_mm_s: float) -> Pose:
         reached = self._call("arm", self.devices.arm.move_to, pose, speed_mm_s)
@@ -484,7 +504,7 @@ class PickCycle:
             wall_s=wall_s, seed=r.seed, experiment_id=r.experiment_id, trial_index=r.trial_index,
             pile_state=dict(r.pile_state), overlay_path=t.overlay_path,
             firmware_version=self.devices.firmware_version, software_version=software_version(),
-            tags=dict(r.tags), extra=dict(t.extra),
+            tags=dict(r.tags), extra=dict(t.extra), tip_z_reached_mm=t.tip_z_reached_mm,
         )
 
 

@@ -114,6 +114,7 @@ class TrialRecord:
     software_version: str
     tags: dict[str, Any]
     extra: dict[str, Any]              # backend diagnostics (sim: items lifted/dragged, ...)
+    tip_z_reached_mm: float | None = None  # where the guarded descent ended (plan.tip_z_mm or above)
 
     @property
     def ok(self) -> bool:

@@ -3,7 +3,8 @@
 Keys under `snp/<station>/arm/` (docs/zenoh.md has message examples):
 
     move   queryable (agent): goal {"goal_id", "pose": {x_mm, y_mm, z_mm, yaw_deg},
-           "speed_mm_s"}; replies when the move ends: ok {"goal_id", "pose", "duration_s"}
+           "speed_mm_s", ["stop_force_n"]} (with stop_force_n a guarded move, which ends
+           without error where the plates land on material); replies when the move ends: ok {"goal_id", "pose", "duration_s"}
            or error {"code": rejected|busy|failed|stopped, "message"}
     stop   queryable (agent): halt at once and hold, a goal it overtook included; replies
            {"stopped": true, "pose"}; sent REAL_TIME + express
@@ -140,6 +141,10 @@ class ArmAgent:
             speed = goal.get("speed_mm_s")
             if isinstance(speed, bool) or not isinstance(speed, (int, float)) or not speed > 0:
                 raise ValueError(f"speed_mm_s must be a positive number, got {speed!r}")
+            stop_force = goal.get("stop_force_n")
+            if stop_force is not None and (isinstance(stop_force, bool) or not isinstance(stop_force, (int, float))
+                                           or not math.isfinite(stop_force) or not stop_force > 0):
+                raise ValueError(f"stop_force_n must be a positive number, got {stop_force!r}")
             goal_id = str(goal.get("goal_id") or uuid.uuid4().hex)
         except ValueError as exc:
             self._reply_err(q, "rejected", str(exc))
@@ -153,7 +158,8 @@ class ArmAgent:
                 return
             self._goal = goal_id
             self._goal_stops = self._stops
-        threading.Thread(target=self._run_move, args=(q, goal_id, pose, float(speed)),
+        threading.Thread(target=self._run_move,
+                         args=(q, goal_id, pose, float(speed), None if stop_force is None else float(stop_force)),
                          daemon=True, name=f"arm-goal-{goal_id[:8]}").start()
 
     def _overtaken(self) -> bool:
@@ -161,14 +167,17 @@ class ArmAgent:
         with self._lock:
             return self._goal is not None and self._stops != self._goal_stops
 
-    def _run_move(self, q: zenoh.Query, goal_id: str, pose: Pose, speed: float) -> None:
+    def _run_move(self, q: zenoh.Query, goal_id: str, pose: Pose, speed: float,
+                  stop_force_n: float | None) -> None:
         t0 = time.perf_counter()
         try:
             if self._overtaken():
                 # stopped before the driver started: stay where the arm is
                 reached = self.arm.pose()
-            else:
+            elif stop_force_n is None:   # an arm without force sensing need not take the argument
                 reached = self.arm.move_to(pose, speed)
+            else:
+                reached = self.arm.move_to(pose, speed, stop_force_n)
             self._reply_ok(q, {"goal_id": goal_id, "pose": pose_dict(reached),
                                "duration_s": time.perf_counter() - t0})
         except ValueError as exc:
@@ -287,8 +296,10 @@ class ZenohArm:
             raise DeviceError(f"arm {verb} {code}: {msg}")
         raise DeviceError(f"arm agent did not answer {verb} within {timeout_s:g} s")
 
-    def move_to(self, pose: Pose, speed_mm_s: float) -> Pose:
-        goal = {"goal_id": uuid.uuid4().hex, "pose": pose_dict(pose), "speed_mm_s": speed_mm_s}
+    def move_to(self, pose: Pose, speed_mm_s: float, stop_force_n: float | None = None) -> Pose:
+        goal: dict[str, Any] = {"goal_id": uuid.uuid4().hex, "pose": pose_dict(pose), "speed_mm_s": speed_mm_s}
+        if stop_force_n is not None:
+            goal["stop_force_n"] = stop_force_n
         data = self._call("move", goal, self.move_timeout_s)
         try:
             return pose_from(data.get("pose"))

@@ -73,6 +73,10 @@ CREATE INDEX trials_by_material ON trials(material, method, status);
 ALTER TABLE trials ADD COLUMN cell TEXT;
 CREATE INDEX trials_by_cell ON trials(experiment_id, cell);
 """),
+    (3, """
+-- Where the guarded descent ended (plates landed on material above the insertion depth).
+ALTER TABLE trials ADD COLUMN tip_z_reached_mm REAL;
+"""),
 ]
 
 SCHEMA_VERSION = MIGRATIONS[-1][0]

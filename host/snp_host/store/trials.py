@@ -43,7 +43,7 @@ class ExperimentInfo:
 _SCALARS = (
     "trial_id", "experiment_id", "trial_index", "status", "method", "material", "protrusion_mm",
     "target_g", "aperture_mm", "aperture_source", "predicted_g", "predicted_sd_g",
-    "aperture_reached_mm", "spread_max_mm", "spread_reached_max", "grasp_final_mm",
+    "aperture_reached_mm", "tip_z_reached_mm", "spread_max_mm", "spread_reached_max", "grasp_final_mm",
     "pile_before_g", "pile_after_g", "held_g", "tray_before_g", "tray_after_g", "picked_g",
     "error", "started_at", "wall_s", "seed", "overlay_path", "firmware_version", "software_version",
 )
