@@ -26,6 +26,7 @@ class DirectPick:
     close_speed_mm_s: float = 100.0  # the shipped gripper.close_speed_mm_s
     lift_mm: float = 60.0
     spread: bool = False            # open to the maximum aperture before closing (SnP)
+    stop_force_n: float | None = 10.0  # the guarded descent of station.toml (None: unguarded)
 
 
 def direct_pick(material: MaterialSpec | str, seed: int, pick: DirectPick = DirectPick(),
@@ -37,7 +38,7 @@ def direct_pick(material: MaterialSpec | str, seed: int, pick: DirectPick = Dire
         arm, g = SimArm(s), SimGripper(s)
         arm.move_to(Pose(0.0, 0.0, 30.0, 90.0), 250.0)
         g.move_to(pick.aperture_mm, 200.0)
-        arm.move_to(Pose(0.0, 0.0, pick.tip_mm, 90.0), 80.0)
+        arm.move_to(Pose(0.0, 0.0, pick.tip_mm, 90.0), 80.0, pick.stop_force_n)
         if pick.spread:
             g.spread(s.gripper_geometry.max_aperture_mm, 100.0, 0.3, 0.0, pick.close_speed_mm_s)
         else:
