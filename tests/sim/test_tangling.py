@@ -1,6 +1,6 @@
 """Tangling comes from geometry: straight bars are not dragged out, staples with legs are.
 
-Slow (accurate physics, 2 x 18 piles, about 15 min on one core):
+Slow (accurate physics, 2 x 18 piles, 16.5 min on one core):
 `pytest -m slow tests/sim/test_tangling.py`. 18 piles, not 6: with the guarded descent
 (session 11) a legged pick drags in about a third of the piles, so 6 are too few to show it
 (seeds 100-105 drag one staple in all; the unguarded descent, which drove the plates through
