@@ -48,6 +48,12 @@ from snp_sim.stems import thaw as thaw_herb
 from snp_sim.trajectory import Trajectory
 
 
+def _fz_on_a(cp: tuple) -> float:
+    """Vertical force on body A of a pybullet contact point, world units: along the normal on
+    B (B -> A), plus both friction directions."""
+    return cp[9] * cp[7][2] + cp[10] * cp[11][2] + cp[12] * cp[13][2]
+
+
 @dataclass(frozen=True)
 class Layout:
     """Station geometry in mm (the shipped station.toml's values by default)."""
@@ -534,13 +540,9 @@ class SimStation:
     def plate_lift_force_n(self) -> float:
         """Upward contact force on the two plates (normal and friction), newtons: what a
         wrist force sensor reads as the plate tips land on something."""
-        st = self.settings
-        fz = 0.0
-        for cp in pb.getContactPoints(bodyA=self.gripper, physicsClientId=self.client):
-            if cp[3] in (J_LEFT, J_RIGHT):
-                # Force on A (the plate) from B: along the normal on B (B -> A), plus friction.
-                fz += cp[9] * cp[7][2] + cp[10] * cp[11][2] + cp[12] * cp[13][2]
-        return fz / st.force(1.0)
+        fz = sum(_fz_on_a(cp) for cp in pb.getContactPoints(bodyA=self.gripper, physicsClientId=self.client)
+                 if cp[3] in (J_LEFT, J_RIGHT))
+        return fz / self.settings.force(1.0)
 
     def _platform_load_g(self, pf: object, name: str) -> float:
         """Vertical force the platform bears from everything touching it, as grams.
@@ -553,8 +555,7 @@ class SimStation:
         for cp in pb.getContactPoints(bodyA=pf.body, physicsClientId=self.client):  # type: ignore[attr-defined]
             if cp[2] in (self.ground, self.tray_stand):
                 continue
-            # Force on A (the platform) from B: along the normal on B (B -> A), plus friction.
-            fz += cp[9] * cp[7][2] + cp[10] * cp[11][2] + cp[12] * cp[13][2]
+            fz += _fz_on_a(cp)
         return st.force_to_g(-fz)
 
     def container_load_g(self) -> float:
