@@ -90,6 +90,33 @@ def scale_disagreements(recs: list[TrialRecord], tol_g: float = 0.3) -> str:
             f"by more than {tol_g:g} g") if sim else ""
 
 
+def held_before_drop_g(r: TrialRecord) -> float | None:
+    """Mass the container scale said was held when each portion was dropped, summed over the
+    trial's picks (each pick's last weighing before its drop); None without a pile scale."""
+    total, last = 0.0, None
+    for a in r.actions:
+        if a.kind == "pick" and last is not None:
+            total += last
+        if a.kind in ("pick", "return", "shake"):
+            if a.held_g is None:
+                return None
+            last = a.held_g
+    return None if last is None else total + last
+
+
+def held_vs_tray(recs: list[TrialRecord], tol_g: float = 0.3) -> str:
+    """Container-scale portions against what reached the tray: the closed loop decides on the
+    held mass, so items that fall off on the way (not into the tray) are an error it cannot see."""
+    pairs = [(h, r.picked_g) for r in recs if r.ok and r.picked_g is not None
+             and (h := held_before_drop_g(r)) is not None]
+    if not pairs:
+        return ""
+    d = np.array([h - p for h, p in pairs], dtype=float)
+    return (f"held before the drop (container scale) minus tray: {mean_sd(d)} g; "
+            f"{int((d > tol_g).sum())} of {len(d)} trials lost more than {tol_g:g} g on the way to the tray, "
+            f"{int((d < -tol_g).sum())} gained more")
+
+
 def _failures(recs: list[TrialRecord]) -> str:
     bad = defaultdict(int)
     for r in recs:
@@ -198,6 +225,8 @@ def analyse_h2(recs: list[TrialRecord], out: Path) -> Analysis:
     t.notes.append(f"failed trials: {_failures(recs)}")
     if disagree := scale_disagreements(recs):
         t.notes.append(disagree)
+    if lost := held_vs_tray(recs):
+        t.notes.append(lost)
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6, 4))
     ax.plot(ls, [summary["cells"][lv]["fp_sd"] for lv in ls], "o-", label="FP (sim)")
@@ -251,6 +280,8 @@ def _pe_table(title: str, recs: list[TrialRecord], methods: tuple[str, ...], pap
     t.notes.append(f"failed trials: {_failures(targeted)}")
     if disagree := scale_disagreements(targeted):
         t.notes.append(disagree)
+    if lost := held_vs_tray(targeted):
+        t.notes.append(lost)
     return t, summary
 
 

@@ -1,0 +1,31 @@
+"""Report notes computed from stored trials."""
+
+import dataclasses
+
+import pytest
+from bench import bench_devices
+from snp_host.orchestrator import PickCycle, PickRequest
+from snp_host.orchestrator.experiments.analysis import held_before_drop_g, held_vs_tray
+from snp_host.orchestrator.records import Action
+
+
+def _with(cfg, actions, picked_g):
+    devices, _ = bench_devices()
+    rec = PickCycle(devices, cfg).run(PickRequest(material="staples", aperture_mm=40.0))
+    return dataclasses.replace(rec, actions=tuple(actions), picked_g=picked_g)
+
+
+def test_held_mass_sums_each_picks_last_weighing_before_its_drop(cfg):
+    # pick 2.0 g, return to 1.4 g, drop; top-up pick 0.3 g, drop: 1.7 g went towards the tray
+    acts = [Action("pick", 40.0, 2.0), Action("return", 44.0, 1.4), Action("pick", 20.0, 0.3)]
+    assert held_before_drop_g(_with(cfg, acts, 1.7)) == pytest.approx(1.7)
+    assert held_before_drop_g(_with(cfg, [Action("pick", 40.0, None)], 1.0)) is None
+
+
+def test_items_lost_on_the_way_to_the_tray_are_counted(cfg):
+    recs = [_with(cfg, [Action("pick", 40.0, 1.0)], 1.0),
+            _with(cfg, [Action("pick", 40.0, 1.5)], 0.9),   # 0.6 g fell off during the transfer
+            _with(cfg, [Action("pick", 40.0, None)], 0.2)]  # no container scale: not counted
+    note = held_vs_tray(recs)
+    assert "1 of 2 trials lost more than 0.3 g" in note and "0 gained more" in note
+    assert held_vs_tray(recs[2:]) == ""
