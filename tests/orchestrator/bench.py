@@ -34,6 +34,7 @@ class Ledger:
     areal_g_mm2: float = 0.004   # lifted mass per mm^2 of gap
     faults: set[str] = field(default_factory=set)
     spread_limit_mm: float | None = None  # material round the plates stops the spread here
+    return_fraction: float = 0.4  # share of the held mass a partial opening lets fall back
     log: list[str] = field(default_factory=list)
 
 
@@ -137,7 +138,7 @@ class BenchGripper:
         if aperture_mm >= 60.0 or over_tray:
             m = self.ledger.held_g
         else:  # partial opening: a share falls back
-            m = 0.4 * self.ledger.held_g
+            m = self.ledger.return_fraction * self.ledger.held_g
         self.ledger.held_g -= m
         if over_tray:
             self.ledger.tray_g += m

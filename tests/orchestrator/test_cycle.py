@@ -1,5 +1,6 @@
 """State machine transitions and failure paths on the bench station (fault injection)."""
 
+import dataclasses
 import threading
 
 import pytest
@@ -172,6 +173,41 @@ def test_closed_loop_returns_excess_before_dropping(cfg):
     # the open-loop pick at the same aperture overshoots by far more
     open_rec, _, _ = run(cfg, method="snp", aperture_mm=rec.actions[0].aperture_mm)
     assert abs(rec.picked_g - 8.0) < abs(open_rec.picked_g * 1.5 - 8.0)
+
+
+def _closed_loop_all_or_nothing(cfg, areal_g_mm2, **limits):
+    """The bench picks areal/0.004 times what the model predicts and every return lets all go."""
+    model = fit_model("linear", Samples.of([20, 20, 40, 40, 60, 60], [4.8, 4.8, 9.6, 9.6, 14.4, 14.4]))
+    devices, ledger = bench_devices()
+    ledger.areal_g_mm2, ledger.return_fraction = areal_g_mm2, 1.0
+    cfg = dataclasses.replace(cfg, limits=dataclasses.replace(cfg.limits, **limits))
+    rec = PickCycle(devices, cfg).run(PickRequest(method=Method.CLOSED_LOOP, material="staples",
+                                                  target_g=8.0, model=model))
+    assert rec.status is Status.OK, rec.error
+    assert rec.picked_g == pytest.approx(ledger.tray_g)
+    return rec
+
+
+def test_closed_loop_repicks_narrower_after_an_overshoot(cfg):
+    rec = _closed_loop_all_or_nothing(cfg, 0.006)
+    picks = [a for a in rec.actions if a.kind == "pick"]
+    assert [a.kind for a in rec.actions[:3]] == ["pick", "return", "pick"]
+    first = picks[0].aperture_mm
+    assert picks[1].aperture_mm <= first - cfg.limits.closed_loop_repick_shrink_mm + 1e-9
+    assert abs(rec.picked_g - 8.0) <= cfg.limits.closed_loop_tolerance_g  # 8.4 g at 23.3 mm
+    # without the cap the re-pick is at the first aperture and overshoots the same way
+    same = _closed_loop_all_or_nothing(cfg, 0.006, closed_loop_repick_shrink_mm=0.0)
+    assert [a.aperture_mm for a in same.actions if a.kind == "pick"][1] == pytest.approx(first, abs=0.01)
+
+
+@pytest.mark.parametrize("areal, kinds", [
+    (0.006, ["pick"]),             # 12 g held for 8: delivering errs 4 g, letting all go 8 g
+    (0.012, ["pick", "return"]),   # 24 g held: a return cannot be worse than delivering 16 g over
+])
+def test_closed_loop_returns_on_its_last_action_only_when_that_cannot_be_worse(cfg, areal, kinds):
+    rec = _closed_loop_all_or_nothing(cfg, areal, closed_loop_max_actions=2)
+    assert [a.kind for a in rec.actions] == kinds
+    assert rec.picked_g == pytest.approx(rec.actions[-1].held_g, abs=0.05)
 
 
 def test_a_bug_mid_trial_is_a_stored_internal_error_with_the_station_safe(cfg, monkeypatch, caplog):

@@ -6,6 +6,14 @@ a little wider than the grasp (material between them falls back), close, lift, r
 if an opening changed nothing, shake instead. Under target - tolerance after the drop:
 a further (top-up) pick for the remainder, its aperture from the mass model. Every pick,
 return and shake counts as one action, bounded by limits.closed_loop_max_actions.
+
+Two rules keep a correction from making the portion worse:
+- a pick that overshot shows this pile gives more than the model says, so every later pick
+  of the portion is at least limits.closed_loop_repick_shrink_mm narrower than it (a pick
+  at the same aperture tends to overshoot again: herbs returned at once are re-picked alike);
+- the last action is a return only if the held mass is over twice the remainder. Otherwise
+  delivering errs by held - remainder, less than a return that lets everything go (the
+  remainder) with no action left for a top-up.
 """
 
 from __future__ import annotations
@@ -83,6 +91,7 @@ def run_closed_loop(cycle: PickCycle, t: _Trial) -> None:
     pile_ref = t.pile_before_g
     delivered = 0.0
     aperture = t.aperture_mm
+    ceiling_mm = lim.aperture_max_mm
     n = 0
     while n < max_actions:
         remaining = target - delivered
@@ -92,8 +101,10 @@ def run_closed_loop(cycle: PickCycle, t: _Trial) -> None:
         held = _held_now(cycle, t, pile_ref)
         t.actions.append(Action("pick", aperture, held))
         cycle.telemetry.publish("action", {"trial_id": t.trial_id, "kind": "pick", "held_g": held})
+        if held > remaining + tol:
+            ceiling_mm = min(ceiling_mm, aperture - lim.closed_loop_repick_shrink_mm)
         k, kind = 0, "return"
-        while held > remaining + tol and n < max_actions:
+        while held > remaining + tol and n < max_actions and (n + 1 < max_actions or held > 2.0 * remaining):
             k += 1
             w = _return_excess(cycle, t, kind, k)
             n += 1
@@ -109,7 +120,8 @@ def run_closed_loop(cycle: PickCycle, t: _Trial) -> None:
         pile_ref = t.pile_after_g if t.pile_after_g is not None else pile_ref
         if delivered >= target - tol:
             break
-        aperture = _top_up_aperture(cycle, t, model, target - delivered)
+        aperture = max(min(_top_up_aperture(cycle, t, model, target - delivered), ceiling_mm),
+                       lim.aperture_min_mm)
     t.aperture_mm = t.actions[0].aperture_mm if t.actions else t.aperture_mm
     t.extra["closed_loop_actions"] = n
     t.extra["tolerance_g"] = tol
