@@ -35,6 +35,7 @@ class Ledger:
     faults: set[str] = field(default_factory=set)
     spread_limit_mm: float | None = None  # material round the plates stops the spread here
     return_fraction: float = 0.4  # share of the held mass a partial opening lets fall back
+    spill_fraction: float = 0.0   # share that falls back into the pile on the way to the tray
     log: list[str] = field(default_factory=list)
 
 
@@ -141,7 +142,9 @@ class BenchGripper:
             m = self.ledger.return_fraction * self.ledger.held_g
         self.ledger.held_g -= m
         if over_tray:
-            self.ledger.tray_g += m
+            spilt = self.ledger.spill_fraction * m
+            self.ledger.tray_g += m - spilt
+            self.ledger.pile_g += spilt
         else:
             self.ledger.pile_g += m
 

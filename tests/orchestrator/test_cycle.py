@@ -210,6 +210,21 @@ def test_closed_loop_returns_on_its_last_action_only_when_that_cannot_be_worse(c
     assert rec.picked_g == pytest.approx(rec.actions[-1].held_g, abs=0.05)
 
 
+def test_closed_loop_weighs_a_top_up_against_the_pile_as_it_is_before_that_pick(cfg):
+    # 8 g held, a quarter falls back into the container on the way: 6 g delivered, the pile
+    # 2 g heavier than when the portion hung above it. The top-up lifts 2.4 g (10 mm gap).
+    model = fit_model("linear", Samples.of([20, 20, 40, 40, 60, 60], [4.8, 4.8, 9.6, 9.6, 14.4, 14.4]))
+    devices, ledger = bench_devices()
+    ledger.spill_fraction = 0.25
+    rec = PickCycle(devices, cfg).run(PickRequest(method=Method.CLOSED_LOOP, material="staples",
+                                                  target_g=8.0, model=model))
+    assert rec.status is Status.OK, rec.error
+    assert [a.kind for a in rec.actions] == ["pick", "pick"]
+    assert rec.actions[0].held_g == pytest.approx(8.0, abs=0.01)
+    assert rec.actions[1].held_g == pytest.approx(2.4, abs=0.01)  # not 2.4 - 2.0
+    assert rec.picked_g == pytest.approx(ledger.tray_g)
+
+
 def test_a_bug_mid_trial_is_a_stored_internal_error_with_the_station_safe(cfg, monkeypatch, caplog):
     # An exception that is not a station failure (here a planner bug after the grasp began)
     # used to escape run(): no record, nothing published, the arm left in the pile.

@@ -4,7 +4,8 @@ With the container on the pile scale, held mass = pile before - pile after (sett
 known before the drop. Over target + tolerance: lower over the container, open the plates
 a little wider than the grasp (material between them falls back), close, lift, re-weigh;
 if an opening changed nothing, shake instead. Under target - tolerance after the drop:
-a further (top-up) pick for the remainder, its aperture from the mass model. Every pick,
+a further (top-up) pick for the remainder, its aperture from the mass model, weighed
+against the pile as it is just before that pick. Every pick,
 return and shake counts as one action, bounded by limits.closed_loop_max_actions.
 
 Two rules keep a correction from making the portion worse:
@@ -27,6 +28,12 @@ if TYPE_CHECKING:
     from snp_host.orchestrator.cycle import PickCycle, _Trial
 
 RETURN_CLEARANCE_MM = 30.0  # plate tips above the pile's top while returning material
+
+
+def _weigh_pile(cycle: PickCycle, t: _Trial) -> float:
+    with cycle._phase(t, "weigh_before"):
+        assert cycle.devices.pile_scale is not None
+        return cycle._weigh(cycle.devices.pile_scale, "pile")
 
 
 def _held_now(cycle: PickCycle, t: _Trial, pile_before_g: float) -> float:
@@ -85,16 +92,15 @@ def run_closed_loop(cycle: PickCycle, t: _Trial) -> None:
     noise_g = 2.0 * cfg.scale.settle_std_g
 
     cycle._agitate(t)
-    with cycle._phase(t, "weigh_before"):
-        assert cycle.devices.pile_scale is not None
-        t.pile_before_g = cycle._weigh(cycle.devices.pile_scale, "pile")
-    pile_ref = t.pile_before_g
+    t.pile_before_g = pile_ref = _weigh_pile(cycle, t)
     delivered = 0.0
     aperture = t.aperture_mm
     ceiling_mm = lim.aperture_max_mm
     n = 0
     while n < max_actions:
         remaining = target - delivered
+        if n > 0:  # items that fell back into the container on the way to the tray count here
+            pile_ref = _weigh_pile(cycle, t)
         cycle._capture_and_plan(t, aperture)
         cycle._pick(t, aperture)
         n += 1
@@ -117,7 +123,6 @@ def run_closed_loop(cycle: PickCycle, t: _Trial) -> None:
         cycle._drop_and_weigh(t)  # adds this drop's tray difference to t.picked_g
         assert t.picked_g is not None
         delivered = t.picked_g
-        pile_ref = t.pile_after_g if t.pile_after_g is not None else pile_ref
         if delivered >= target - tol:
             break
         aperture = max(min(_top_up_aperture(cycle, t, model, target - delivered), ceiling_mm),
