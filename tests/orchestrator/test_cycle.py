@@ -200,6 +200,20 @@ def test_closed_loop_repicks_narrower_after_an_overshoot(cfg):
     assert [a.aperture_mm for a in same.actions if a.kind == "pick"][1] == pytest.approx(first, abs=0.01)
 
 
+def test_closed_loop_without_the_cap_may_top_up_wider_than_a_pick_that_overshot(cfg):
+    # 0 switches the cap off: a top-up after an overshooting narrow pick is the model's own
+    model = fit_model("linear", Samples.of([20, 20, 40, 40, 60, 60], [4.8, 4.8, 9.6, 9.6, 14.4, 14.4]))
+    devices, ledger = bench_devices()
+    ledger.areal_g_mm2, ledger.return_fraction = 0.012, 1.0
+    cfg = dataclasses.replace(cfg, limits=dataclasses.replace(cfg.limits, closed_loop_repick_shrink_mm=0.0))
+    rec = PickCycle(devices, cfg).run(PickRequest(method=Method.CLOSED_LOOP, material="staples", target_g=8.0,
+                                                  model=model, aperture_mm=20.0))  # 14.4 g at 20 mm: over
+    assert rec.status is Status.OK, rec.error
+    assert [a.kind for a in rec.actions[:3]] == ["pick", "return", "pick"]
+    apertures = [a.aperture_mm for a in rec.actions if a.kind == "pick"]
+    assert apertures[0] == pytest.approx(20.0) and apertures[1] == pytest.approx(100.0 / 3.0, abs=0.01)
+
+
 @pytest.mark.parametrize("areal, kinds", [
     (0.006, ["pick"]),             # 12 g held for 8: delivering errs 4 g, letting all go 8 g
     (0.012, ["pick", "return"]),   # 24 g held: a return cannot be worse than delivering 16 g over

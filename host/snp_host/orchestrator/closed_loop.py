@@ -107,7 +107,7 @@ def run_closed_loop(cycle: PickCycle, t: _Trial) -> None:
         held = _held_now(cycle, t, pile_ref)
         t.actions.append(Action("pick", aperture, held))
         cycle.telemetry.publish("action", {"trial_id": t.trial_id, "kind": "pick", "held_g": held})
-        if held > remaining + tol:
+        if held > remaining + tol and lim.closed_loop_repick_shrink_mm > 0:  # 0: no cap at all
             ceiling_mm = min(ceiling_mm, aperture - lim.closed_loop_repick_shrink_mm)
         k, kind = 0, "return"
         while held > remaining + tol and n < max_actions and (n + 1 < max_actions or held > 2.0 * remaining):
