@@ -59,7 +59,7 @@ build: $(BUILD_TARGETS)
 native-test: build $(NATIVE_TEST_TARGETS)
 
 pytest: build
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q --durations=15   # the slowest tests, to keep the suite inside its budget
 
 test: native-test pytest lint
 
