@@ -118,8 +118,9 @@ class Limits:
     aperture_max_mm: float = _f(71.12, lo=0.0, hi=200.0, lo_open=True)
     closed_loop_tolerance_g: float = _f(0.5, lo=0.0, hi=1000.0, lo_open=True)
     closed_loop_max_actions: int = _f(6, lo=1, hi=100)
-    # A pick that overshot caps the portion's later picks this much narrower (0 = off).
-    closed_loop_repick_shrink_mm: float = _f(10.0, lo=0.0, hi=200.0)
+    # A pick that overshot caps the portion's later picks this much narrower (0 = off; off by
+    # default: s12-closed-loop-v2-nocap measured no gain from 10 mm, docs/results.md).
+    closed_loop_repick_shrink_mm: float = _f(0.0, lo=0.0, hi=200.0)
 
 
 @dataclass(frozen=True)

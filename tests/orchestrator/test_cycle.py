@@ -188,12 +188,12 @@ def _closed_loop_all_or_nothing(cfg, areal_g_mm2, **limits):
     return rec
 
 
-def test_closed_loop_repicks_narrower_after_an_overshoot(cfg):
-    rec = _closed_loop_all_or_nothing(cfg, 0.006)
+def test_closed_loop_repicks_narrower_after_an_overshoot_when_asked_to(cfg):
+    rec = _closed_loop_all_or_nothing(cfg, 0.006, closed_loop_repick_shrink_mm=10.0)
     picks = [a for a in rec.actions if a.kind == "pick"]
     assert [a.kind for a in rec.actions[:3]] == ["pick", "return", "pick"]
     first = picks[0].aperture_mm
-    assert picks[1].aperture_mm <= first - cfg.limits.closed_loop_repick_shrink_mm + 1e-9
+    assert picks[1].aperture_mm <= first - 10.0 + 1e-9
     assert abs(rec.picked_g - 8.0) <= cfg.limits.closed_loop_tolerance_g  # 8.4 g at 23.3 mm
     # without the cap the re-pick is at the first aperture and overshoots the same way
     same = _closed_loop_all_or_nothing(cfg, 0.006, closed_loop_repick_shrink_mm=0.0)

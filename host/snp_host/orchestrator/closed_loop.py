@@ -8,13 +8,11 @@ a further (top-up) pick for the remainder, its aperture from the mass model, wei
 against the pile as it is just before that pick. Every pick,
 return and shake counts as one action, bounded by limits.closed_loop_max_actions.
 
-Two rules keep a correction from making the portion worse:
-- a pick that overshot shows this pile gives more than the model says, so every later pick
-  of the portion is at least limits.closed_loop_repick_shrink_mm narrower than it (a pick
-  at the same aperture tends to overshoot again: herbs returned at once are re-picked alike);
-- the last action is a return only if the held mass is over twice the remainder. Otherwise
-  delivering errs by held - remainder, less than a return that lets everything go (the
-  remainder) with no action left for a top-up.
+The last action is a return only if the held mass is over twice the remainder: otherwise
+delivering errs by held - remainder, less than a return that lets everything go (the
+remainder) with no action left for a top-up. Optionally (limits.closed_loop_repick_shrink_mm
+> 0), a pick that overshot caps the portion's later picks that much narrower; measured at
+10 mm it gained nothing, so it is off by default.
 """
 
 from __future__ import annotations
