@@ -159,8 +159,13 @@ def test_stop_from_another_thread_halts_and_latches(cfg):
     assert cycle.run(PickRequest(method="fp", material="staples", aperture_mm=40)).status is Status.OK
 
 
+def _bench_model():
+    """0.24 g per mm of aperture: what the bench lifts at its default areal density."""
+    return fit_model("linear", Samples.of([20, 20, 40, 40, 60, 60], [4.8, 4.8, 9.6, 9.6, 14.4, 14.4]))
+
+
 def test_closed_loop_returns_excess_before_dropping(cfg):
-    model = fit_model("linear", Samples.of([20, 20, 40, 40, 60, 60], [4.8, 4.8, 9.6, 9.6, 14.4, 14.4]))
+    model = _bench_model()
     devices, ledger = bench_devices()
     ledger.areal_g_mm2 = 0.006  # the bench picks 50 % more than the model predicts
     rec = PickCycle(devices, cfg).run(PickRequest(method=Method.CLOSED_LOOP, material="staples",
@@ -175,14 +180,13 @@ def test_closed_loop_returns_excess_before_dropping(cfg):
     assert abs(rec.picked_g - 8.0) < abs(open_rec.picked_g * 1.5 - 8.0)
 
 
-def _closed_loop_all_or_nothing(cfg, areal_g_mm2, **limits):
+def _closed_loop_all_or_nothing(cfg, areal_g_mm2, aperture_mm=None, **limits):
     """The bench picks areal/0.004 times what the model predicts and every return lets all go."""
-    model = fit_model("linear", Samples.of([20, 20, 40, 40, 60, 60], [4.8, 4.8, 9.6, 9.6, 14.4, 14.4]))
     devices, ledger = bench_devices()
     ledger.areal_g_mm2, ledger.return_fraction = areal_g_mm2, 1.0
     cfg = dataclasses.replace(cfg, limits=dataclasses.replace(cfg.limits, **limits))
     rec = PickCycle(devices, cfg).run(PickRequest(method=Method.CLOSED_LOOP, material="staples",
-                                                  target_g=8.0, model=model))
+                                                  target_g=8.0, model=_bench_model(), aperture_mm=aperture_mm))
     assert rec.status is Status.OK, rec.error
     assert rec.picked_g == pytest.approx(ledger.tray_g)
     return rec
@@ -202,13 +206,8 @@ def test_closed_loop_repicks_narrower_after_an_overshoot_when_asked_to(cfg):
 
 def test_closed_loop_without_the_cap_may_top_up_wider_than_a_pick_that_overshot(cfg):
     # 0 switches the cap off: a top-up after an overshooting narrow pick is the model's own
-    model = fit_model("linear", Samples.of([20, 20, 40, 40, 60, 60], [4.8, 4.8, 9.6, 9.6, 14.4, 14.4]))
-    devices, ledger = bench_devices()
-    ledger.areal_g_mm2, ledger.return_fraction = 0.012, 1.0
-    cfg = dataclasses.replace(cfg, limits=dataclasses.replace(cfg.limits, closed_loop_repick_shrink_mm=0.0))
-    rec = PickCycle(devices, cfg).run(PickRequest(method=Method.CLOSED_LOOP, material="staples", target_g=8.0,
-                                                  model=model, aperture_mm=20.0))  # 14.4 g at 20 mm: over
-    assert rec.status is Status.OK, rec.error
+    rec = _closed_loop_all_or_nothing(cfg, 0.012, aperture_mm=20.0,  # 14.4 g at 20 mm: over
+                                      closed_loop_repick_shrink_mm=0.0)
     assert [a.kind for a in rec.actions[:3]] == ["pick", "return", "pick"]
     apertures = [a.aperture_mm for a in rec.actions if a.kind == "pick"]
     assert apertures[0] == pytest.approx(20.0) and apertures[1] == pytest.approx(100.0 / 3.0, abs=0.01)
@@ -227,11 +226,10 @@ def test_closed_loop_returns_on_its_last_action_only_when_that_cannot_be_worse(c
 def test_closed_loop_weighs_a_top_up_against_the_pile_as_it_is_before_that_pick(cfg):
     # 8 g held, a quarter falls back into the container on the way: 6 g delivered, the pile
     # 2 g heavier than when the portion hung above it. The top-up lifts 2.4 g (10 mm gap).
-    model = fit_model("linear", Samples.of([20, 20, 40, 40, 60, 60], [4.8, 4.8, 9.6, 9.6, 14.4, 14.4]))
     devices, ledger = bench_devices()
     ledger.spill_fraction = 0.25
     rec = PickCycle(devices, cfg).run(PickRequest(method=Method.CLOSED_LOOP, material="staples",
-                                                  target_g=8.0, model=model))
+                                                  target_g=8.0, model=_bench_model()))
     assert rec.status is Status.OK, rec.error
     assert [a.kind for a in rec.actions] == ["pick", "pick"]
     assert rec.actions[0].held_g == pytest.approx(8.0, abs=0.01)

@@ -28,12 +28,6 @@ if TYPE_CHECKING:
 RETURN_CLEARANCE_MM = 30.0  # plate tips above the pile's top while returning material
 
 
-def _weigh_pile(cycle: PickCycle, t: _Trial) -> float:
-    with cycle._phase(t, "weigh_before"):
-        assert cycle.devices.pile_scale is not None
-        return cycle._weigh(cycle.devices.pile_scale, "pile")
-
-
 def _held_now(cycle: PickCycle, t: _Trial, pile_before_g: float) -> float:
     with cycle._phase(t, "weigh_held"):
         assert cycle.devices.pile_scale is not None
@@ -90,7 +84,7 @@ def run_closed_loop(cycle: PickCycle, t: _Trial) -> None:
     noise_g = 2.0 * cfg.scale.settle_std_g
 
     cycle._agitate(t)
-    t.pile_before_g = pile_ref = _weigh_pile(cycle, t)
+    t.pile_before_g = pile_ref = cycle._weigh_pile(t)
     delivered = 0.0
     aperture = t.aperture_mm
     ceiling_mm = lim.aperture_max_mm
@@ -98,7 +92,7 @@ def run_closed_loop(cycle: PickCycle, t: _Trial) -> None:
     while n < max_actions:
         remaining = target - delivered
         if n > 0:  # items that fell back into the container on the way to the tray count here
-            pile_ref = _weigh_pile(cycle, t)
+            pile_ref = cycle._weigh_pile(t)
         cycle._capture_and_plan(t, aperture)
         cycle._pick(t, aperture)
         n += 1

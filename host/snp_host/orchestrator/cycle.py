@@ -242,9 +242,7 @@ class PickCycle:
         self._agitate(t)
         differential = self.devices.pile_scale is not None and self.config.scale.weigh_held_open_loop
         if differential:
-            with self._phase(t, "weigh_before"):
-                assert self.devices.pile_scale is not None
-                t.pile_before_g = self._weigh(self.devices.pile_scale, "pile")
+            t.pile_before_g = self._weigh_pile(t)
         assert t.aperture_mm is not None
         self._capture_and_plan(t, t.aperture_mm)
         self._pick(t, t.aperture_mm)
@@ -365,6 +363,12 @@ class PickCycle:
             t.tray_after_g = self._weigh_landed(self.devices.scale, "tray")
             t.picked_g = (t.picked_g or 0.0) + (t.tray_after_g - before)
         # No separate retreat: the next capture's park move lifts the arm out of the way.
+
+    def _weigh_pile(self, t: _Trial) -> float:
+        """The pile scale before a pick: the reference its held mass is weighed against."""
+        with self._phase(t, "weigh_before"):
+            assert self.devices.pile_scale is not None
+            return self._weigh(self.devices.pile_scale, "pile")
 
     def _weigh_landed(self, scale: Scale, which: str, max_reads: int = 4) -> float:
         """After a drop: settled readings until two in a row agree, so that an item still
