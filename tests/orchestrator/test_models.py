@@ -82,7 +82,9 @@ def test_online_update_moves_the_fit_towards_new_data():
     before = m.predict(40).mean_g
     for _ in range(150):
         m = m.updated(40.0, before + 2.0)
-    assert m.predict(40).mean_g > before + 1.0
+    # As many new samples as old, at the mean aperture: the refit line passes through the
+    # mean of all masses there, halfway to the new data (exactly, so not a strict ">").
+    assert m.predict(40).mean_g == pytest.approx(before + 1.0, abs=1e-9)
     assert len(m.samples) == W.size + 150
 
 

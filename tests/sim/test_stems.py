@@ -105,12 +105,14 @@ def test_the_station_config_turns_flexible_stems_on_and_the_heap_rests():
         assert st.settings.herb_stem_pieces == 2 and len(st.flex) == len(st.items)
         st.freeze_resting = False
         st.thaw()
-        # The heap was generated rigid: draped stems first sag into their bend (one herb of
-        # seed 300's heap by 3.2 mm in 0.2 s since session 10's unanchored stems), then rest.
+        # The heap was generated rigid: draped stems first sag into their bend, then rest. One
+        # herb of seed 300's heap sags by 3.2 mm in 0.2 s on the machines of sessions 10-12 and
+        # by 5.3 mm on session 13's (Bullet's last bits differ between CPUs, and a heap is
+        # chaotic): the bound is "sags, does not fall", which would be 100+ mm in 0.2 s.
         before = st.item_positions_mm().copy()
         st.step(200)
         sag = np.linalg.norm(st.item_positions_mm() - before, axis=1)
-        assert np.median(sag) < 0.2 and sag.max() < 5.0
+        assert np.median(sag) < 0.2 and sag.max() < 10.0
         before = st.item_positions_mm().copy()
         st.step(200)
         moved = np.linalg.norm(st.item_positions_mm() - before, axis=1)
