@@ -97,7 +97,8 @@ def converge(args: argparse.Namespace) -> None:
     runs = {n: run_trials([replace(base, physics=n, seed=s) for s in seeds], args.jobs)
             for n in names}
     for n, rs in runs.items():
-        print(json.dumps({"preset": n, "picked_g": [r["picked_g"] for r in rs],
+        print(json.dumps({"preset": n, "status": [r["status"] for r in rs],
+                          "picked_g": [r["picked_g"] for r in rs],
                           "lifted": [r["items"]["lifted"] for r in rs],
                           "dragged": [r["items"]["dragged"] for r in rs],
                           "lost": [r["items"]["lost"] for r in rs],

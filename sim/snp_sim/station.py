@@ -33,7 +33,7 @@ from snp_sim.bodies import (
 )
 from snp_sim.materials import ItemShape, MaterialSpec, material, pile_items
 from snp_sim.piles import settled_pile
-from snp_sim.rest import poses, resting, velocities, window_speeds
+from snp_sim.rest import FAST_DEG_S, FAST_MM_S, poses, resting, velocities, window_speeds
 from snp_sim.servo import ServoLinkage
 from snp_sim.settings import ACCURATE, SimSettings, pile_settings
 from snp_sim.stems import (
@@ -309,7 +309,16 @@ class SimStation:
                 continue
             p, _ = pb.getBasePositionAndOrientation(b, physicsClientId=self.client)
             x, y, z = (st.mm(v) for v in p)
-            if self._over(group, x, y, 20.0) and z < top + self.thaw_margin_mm:
+            if not (self._over(group, x, y, 20.0) and z < top + self.thaw_margin_mm):
+                continue
+            # An item at rest beside the group cannot reach it (one lying on the floor by the
+            # area kept a rocket heap thawed for the rest of its trial, session 13); one inside
+            # the group's area, or really moving, can.
+            if self._over(group, x, y, 0.0):
+                return True
+            v, w = pb.getBaseVelocity(b, physicsClientId=self.client)
+            if (st.mm(math.hypot(*v)) > FAST_MM_S
+                    or math.degrees(math.hypot(*w)) > FAST_DEG_S):
                 return True
         return False
 
@@ -326,8 +335,16 @@ class SimStation:
         else:
             # A herb heap reshapes under a pick (stems end higher than the first top) and a
             # held stem can hang below its tips: members are what the gripper does not hold.
-            members = self._in_rect(pos, (cx, cy), size, 2.0)
-            members &= ~np.isin(np.arange(len(self.bodies)), list(self._gripper_connected()))
+            # A stem leaning off the platform's edge on the heap is one too (its centre within
+            # its own reach of the edge, off the ground): left awake, it fell each time the heap
+            # froze under it and thawed it again, every 0.1 s to the end of a rocket trial.
+            # Frozen, all its weight is on the platform, so one touching the ground is left out.
+            floor = (self.pile_platform.floor_top_mm if group == "pile" else self.tray_floor_mm)
+            reach = np.array([it.extent_mm for it in self.items])
+            members = ((np.abs(pos[:, 0] - cx) < size[0] / 2 + reach)
+                       & (np.abs(pos[:, 1] - cy) < size[1] / 2 + reach) & (pos[:, 2] > floor - 5.0))
+            out = self._gripper_connected() | self._on_ground()
+            members &= ~np.isin(np.arange(len(self.bodies)), list(out))
         members &= ~np.isin(np.arange(len(self.bodies)), list(self._frozen["pile"] | self._frozen["tray"]))
         idx = np.nonzero(members)[0]
         if len(idx) == 0:
@@ -355,6 +372,16 @@ class SimStation:
         if group == "pile" and self.rest_window_s is not None:
             self._pile_top_mm = max(self._pile_top_mm, float(pos[idx, 2].max()))
         self.timing.freezes += 1
+
+    def _on_ground(self) -> set[int]:
+        """Items touching the ground or the tray's stand (neither is weighed)."""
+        index = {b: i for i, b in enumerate(self.bodies)}
+        out = set()
+        for body in (self.ground, self.tray_stand):
+            for cp in pb.getContactPoints(bodyA=body, physicsClientId=self.client):
+                if cp[2] in index:
+                    out.add(index[cp[2]])
+        return out
 
     def _gripper_connected(self) -> set[int]:
         """Items touching the gripper, directly or through other items."""
@@ -408,6 +435,10 @@ class SimStation:
         self._frozen[group] = set()
         self._frozen_g[group] = 0.0
         self.timing.thaws += 1
+
+    def frozen_items(self) -> set[int]:
+        """Indices of the items frozen now (pile and tray)."""
+        return self._frozen["pile"] | self._frozen["tray"]
 
     def thaw(self) -> None:
         """Bring every frozen item back to life (before editing the world from outside)."""
