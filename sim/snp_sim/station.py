@@ -175,6 +175,7 @@ class SimStation:
             self._tray_stand(tray)
             self.items: list[ItemShape] = pile_items(self.material, seed)
             self.item_mass_g = np.array([it.mass_g for it in self.items])
+            self.item_reach_mm = np.array([it.extent_mm for it in self.items])
             shapes: dict[int, tuple[int, int]] = {}
             self.bodies: list[int] = []
             # Flexible herbs by item index (settings.herb_stem_pieces > 1): jointed stems.
@@ -193,6 +194,7 @@ class SimStation:
                     shapes[k] = item_shapes(c, it, st, colour)
                 self.bodies.append(create_item(c, shapes[k], it, self.material, st,
                                                pile.positions_mm[i], pile.quats[i]))
+            self._item_of = {b: i for i, b in enumerate(self.bodies)}   # body id -> item index
             self.gripper = create_gripper(c, self.gripper_geometry, st)
             self.sim_time_s = 0.0
             # The freeze check runs every 8th step: counted from this reset, or a trial's
@@ -303,7 +305,7 @@ class SimStation:
         top = self._group_box(group)[2]
         if self._over(group, tip[0], tip[1], 45.0) and tip[2] < top + self.thaw_margin_mm:
             return True
-        frozen = self._frozen["pile"] | self._frozen["tray"]
+        frozen = self.frozen_items()
         for i, b in enumerate(self.bodies):
             if i in frozen:
                 continue
@@ -340,12 +342,11 @@ class SimStation:
             # froze under it and thawed it again, every 0.1 s to the end of a rocket trial.
             # Frozen, all its weight is on the platform, so one touching the ground is left out.
             floor = (self.pile_platform.floor_top_mm if group == "pile" else self.tray_floor_mm)
-            reach = np.array([it.extent_mm for it in self.items])
-            members = ((np.abs(pos[:, 0] - cx) < size[0] / 2 + reach)
-                       & (np.abs(pos[:, 1] - cy) < size[1] / 2 + reach) & (pos[:, 2] > floor - 5.0))
+            members = (self._in_rect(pos, (cx, cy), size, self.item_reach_mm)
+                       & (pos[:, 2] > floor - 5.0))
             out = self._gripper_connected() | self._on_ground()
             members &= ~np.isin(np.arange(len(self.bodies)), list(out))
-        members &= ~np.isin(np.arange(len(self.bodies)), list(self._frozen["pile"] | self._frozen["tray"]))
+        members &= ~np.isin(np.arange(len(self.bodies)), list(self.frozen_items()))
         idx = np.nonzero(members)[0]
         if len(idx) == 0:
             return
@@ -375,7 +376,7 @@ class SimStation:
 
     def _on_ground(self) -> set[int]:
         """Items touching the ground or the tray's stand (neither is weighed)."""
-        index = {b: i for i, b in enumerate(self.bodies)}
+        index = self._item_of
         out = set()
         for body in (self.ground, self.tray_stand):
             for cp in pb.getContactPoints(bodyA=body, physicsClientId=self.client):
@@ -385,7 +386,7 @@ class SimStation:
 
     def _gripper_connected(self) -> set[int]:
         """Items touching the gripper, directly or through other items."""
-        index = {b: i for i, b in enumerate(self.bodies)}
+        index = self._item_of
         touching: dict[int, set[int]] = {}
         for cp in pb.getContactPoints(physicsClientId=self.client):
             a, b = cp[1], cp[2]
@@ -677,7 +678,8 @@ class SimStation:
         return pos
 
     def _in_rect(self, pos: np.ndarray, centre: tuple[float, float],
-                 size: tuple[float, float], margin_mm: float = 0.0) -> np.ndarray:
+                 size: tuple[float, float], margin_mm: float | np.ndarray = 0.0) -> np.ndarray:
+        """Items whose centre lies within `margin_mm` (one value, or one per item) of the rect."""
         return ((np.abs(pos[:, 0] - centre[0]) < size[0] / 2 + margin_mm)
                 & (np.abs(pos[:, 1] - centre[1]) < size[1] / 2 + margin_mm))
 
