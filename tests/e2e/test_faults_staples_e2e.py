@@ -40,6 +40,8 @@ SYNC_US = 20_000  # the co-simulation reads the pin once per servo frame of phys
 # What the simulated staple pile itself ends some picks with, whatever the board does: 9 of
 # 192 H2 trials on the direct simulator (docs/results.md: no_pick 4, scale_not_settled 5).
 PILE_OUTCOMES = ("no_pick", "scale_not_settled")
+DROP_LEAD_US = 200_000  # ten servo frames: the injection lands inside the run however late
+DROP_TAIL_US = 40_000   # vibrate_done is a few bytes at 115200 baud: well gone by then
 OVERRIDES = {"vibrator.duration_s": RUN_S, "scale.window_s": 0.25,
              "scale.settle_std_g": 0.2}
 
@@ -144,29 +146,48 @@ def test_mcu_reset_while_the_vibrator_runs_stops_the_shaking_at_once(station, wa
 
 
 def test_vibrate_done_lost_in_a_uart_dropout_fails_clearly_not_forever(station, watch):
-    """Every byte to the host is dropped over the end of the motor's run (from 0.5 s before
-    it, long after the command's ack), so the board's vibrate_done never arrives: the host gives up after the run's board-time
-    budget with a clear device fault; the firmware still switched the motor off itself."""
+    """Every byte to the host is dropped over the end of the motor's run (from DROP_LEAD_US
+    before it, long after the command's ack, to DROP_TAIL_US after), so the board's
+    vibrate_done never arrives: the host gives up after the run's board-time budget with a
+    clear device fault; the firmware still switched the motor off itself.
+
+    The dropout is bounded in board time and kept short in wall time: the host's link keeps
+    pinging meanwhile, and a dropout longer than its retransmission budget (rto_s x
+    max_retries of wall time) fails the ping first, a true fault but not the one tested here.
+    A slow co-simulation stretches board time on the wall (0.24 s of board took 0.79 s here),
+    so the test widens the link's retry budget for its own run and bounds the dropout's wall
+    length by it."""
     emu, world = station.emulator, _world(station)
     before, n_shakes = stored_ids(station), len(world.shakes)
+    link = station.board.link
+    max_retries = link.max_retries
+    link.max_retries = 4 * max_retries  # pings outlast the dropout: see the docstring
 
     def dropout() -> None:
         emu.inject("uart_drop", rate=1.0, dir="to_host")
-        deadline = time.monotonic() + 10.0
+        t_wall = time.monotonic()
+        deadline = t_wall + 10.0
         while world.pin_duty > 0.0 and time.monotonic() < deadline:  # the run ends unseen
-            time.sleep(0.005)
-        time.sleep(0.1)
+            time.sleep(0.002)
+        t_off_us = emu.board_time_us()  # vibrate_done leaves with the pin: let it be dropped
+        while emu.board_time_us() - t_off_us < DROP_TAIL_US and time.monotonic() < deadline:
+            time.sleep(0.002)
         emu.inject("uart_drop", rate=0.0, dir="both")
+        seen["dropout_wall_s"] = time.monotonic() - t_wall
 
     t0 = time.monotonic()
-    injected, seen = _when_shaking(watch, station, RUN_S * 1e6 - 500_000, dropout)
+    injected, seen = _when_shaking(watch, station, RUN_S * 1e6 - DROP_LEAD_US, dropout)
     try:
         row = station.pick(target_g(station), fresh_pile=False)
     finally:
         emu.inject("uart_drop", rate=0.0, dir="both")
+        link.max_retries = max_retries
     wall_s = time.monotonic() - t0
-    print(f"vibrate_done lost: {row.status} after {wall_s:.1f} s: {row.message}")
+    print(f"vibrate_done lost: {row.status} after {wall_s:.1f} s: {row.message}; "
+          f"dropout {seen.get('dropout_wall_s', float('nan')):.2f} s of wall time")
     assert injected.is_set() and seen["pin_before"].on
+    # a precondition of this test, not of the station: see the docstring
+    assert seen["dropout_wall_s"] < link.rto_s * 4 * max_retries, seen
     assert wall_s < 20.0, "the host waited far beyond the run's budget"
     assert_failed_clearly(station, watch, row, "device_fault")
     rec = stored(station, row.trial_id)
