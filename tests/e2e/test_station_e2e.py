@@ -15,7 +15,9 @@ from .conftest import served_station
 
 @pytest.fixture(scope="module")
 def station(tmp_path_factory):
-    yield from served_station(tmp_path_factory.mktemp("e2e"), "e2e", 3, (30.0, 45.0, 60.0))
+    # two calibration picks: the model's line is fixed by the shipped seed trials too, and
+    # each herb pick through the emulated board costs 25-30 s of the suite
+    yield from served_station(tmp_path_factory.mktemp("e2e"), "e2e", 3, (30.0, 60.0))
 
 
 @pytest.fixture(scope="module")
@@ -37,7 +39,7 @@ def watcher(station):
 
 
 def test_calibration_picks_run_through_the_emulated_board(station):
-    assert [c["status"] for c in station.calibration] == ["ok"] * 3
+    assert [c["status"] for c in station.calibration] == ["ok"] * 2
     servo = station.emulator.servo_detail()
     # the simulated plates followed pulses the firmware generated on OC1A
     assert servo["frames"] > 100
