@@ -160,8 +160,8 @@ def test_vibrate_done_lost_in_a_uart_dropout_fails_clearly_not_forever(station, 
     emu, world = station.emulator, _world(station)
     before, n_shakes = stored_ids(station), len(world.shakes)
     link = station.board.link
-    max_retries = link.max_retries
-    link.max_retries = 4 * max_retries  # pings outlast the dropout: see the docstring
+    max_retries, widened_retries = link.max_retries, 4 * link.max_retries
+    link.max_retries = widened_retries  # pings outlast the dropout: see the docstring
 
     def dropout() -> None:
         emu.inject("uart_drop", rate=1.0, dir="to_host")
@@ -187,7 +187,7 @@ def test_vibrate_done_lost_in_a_uart_dropout_fails_clearly_not_forever(station, 
           f"dropout {seen.get('dropout_wall_s', float('nan')):.2f} s of wall time")
     assert injected.is_set() and seen["pin_before"].on
     # a precondition of this test, not of the station: see the docstring
-    assert seen["dropout_wall_s"] < link.rto_s * 4 * max_retries, seen
+    assert seen["dropout_wall_s"] < link.rto_s * widened_retries, seen
     assert wall_s < 20.0, "the host waited far beyond the run's budget"
     assert_failed_clearly(station, watch, row, "device_fault")
     rec = stored(station, row.trial_id)

@@ -39,7 +39,7 @@ def watcher(station):
 
 
 def test_calibration_picks_run_through_the_emulated_board(station):
-    assert [c["status"] for c in station.calibration] == ["ok"] * 2
+    assert [c["status"] for c in station.calibration] == ["ok"] * len(station.opts.calibration_apertures_mm)
     servo = station.emulator.servo_detail()
     # the simulated plates followed pulses the firmware generated on OC1A
     assert servo["frames"] > 100
