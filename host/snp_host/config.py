@@ -84,6 +84,11 @@ class ScaleConfig:
     settle_std_g: float = _f(0.05, lo=0.0, hi=100.0, lo_open=True)
     timeout_s: float = _f(5.0, lo=0.0, hi=120.0, lo_open=True)
     weigh_held_open_loop: bool = _f(False)  # also weigh the held portion in FP/GI/SnP (needs a pile scale)
+    # A held weighing that does not settle (material hanging from the plates still lying on
+    # the pile, as rocket leaves do) raises the plates this much and weighs again, up to
+    # held_lift_max_z_mm (plate tips). 0 = never: the trial ends scale_not_settled.
+    held_lift_step_mm: float = _f(60.0, lo=0.0, hi=500.0)
+    held_lift_max_z_mm: float = _f(330.0, lo=0.0, hi=1000.0, lo_open=True)
 
 
 @dataclass(frozen=True)
@@ -229,6 +234,8 @@ def _cross_check(cfg: StationConfig) -> None:
         raise ConfigError(f"gripper.grasp_close_mm: must be < limits.aperture_min_mm ({lim.aperture_min_mm:g}), got {g.grasp_close_mm:g}")
     if cfg.geometry.drop_z_mm > cfg.geometry.safe_z_mm:
         raise ConfigError(f"geometry.drop_z_mm: must be <= geometry.safe_z_mm ({cfg.geometry.safe_z_mm:g}), got {cfg.geometry.drop_z_mm:g}")
+    if cfg.scale.held_lift_step_mm > 0 and cfg.scale.held_lift_max_z_mm < cfg.geometry.safe_z_mm:
+        raise ConfigError(f"scale.held_lift_max_z_mm: must be >= geometry.safe_z_mm ({cfg.geometry.safe_z_mm:g}), got {cfg.scale.held_lift_max_z_mm:g}")
 
 
 def _set_override(data: dict[str, Any], dotted: str, value: Any) -> None:

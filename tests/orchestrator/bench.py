@@ -36,12 +36,13 @@ class Ledger:
     spread_limit_mm: float | None = None  # material round the plates stops the spread here
     return_fraction: float = 0.4  # share of the held mass a partial opening lets fall back
     spill_fraction: float = 0.0   # share that falls back into the pile on the way to the tray
+    drape_clear_z_mm: float = 0.0  # held material lies on the pile while the arm is below this
     log: list[str] = field(default_factory=list)
 
 
 class BenchScale:
-    def __init__(self, ledger: Ledger, which: str) -> None:
-        self.ledger, self.which, self.offset = ledger, which, 0.0
+    def __init__(self, ledger: Ledger, which: str, arm: BenchArm | None = None) -> None:
+        self.ledger, self.which, self.offset, self.arm = ledger, which, 0.0, arm
 
     def _raw(self) -> float:
         return self.ledger.pile_g if self.which == "pile" else self.ledger.tray_g
@@ -54,7 +55,11 @@ class BenchScale:
         if f"{self.which}_scale_fault" in self.ledger.faults:
             raise DeviceError(f"{self.which} scale: HX711 not ready")
         settled = f"{self.which}_unsettled" not in self.ledger.faults
-        return MassReading(self._raw() - self.offset, 0.01 if settled else 1.0, 10, settled)
+        raw = self._raw()
+        if self.which == "pile" and self.ledger.held_g > 0 and self.arm is not None \
+                and self.arm.pose().z_mm < self.ledger.drape_clear_z_mm:
+            settled, raw = False, raw + 0.5 * self.ledger.held_g  # half the portion still on the pile
+        return MassReading(raw - self.offset, 0.01 if settled else 1.0, 10, settled)
 
 
 class BenchArm:
@@ -187,7 +192,7 @@ def bench_devices(ledger: Ledger | None = None):  # -> (Devices, Ledger)
     ledger = ledger or Ledger()
     arm = BenchArm(ledger)
     return Devices(camera=BenchCamera(ledger), arm=arm, gripper=BenchGripper(ledger, arm),
-                   scale=BenchScale(ledger, "tray"), pile_scale=BenchScale(ledger, "pile"),
+                   scale=BenchScale(ledger, "tray"), pile_scale=BenchScale(ledger, "pile", arm),
                    vibrator=BenchVibrator(ledger), firmware_version="bench-1"), ledger
 
 

@@ -18,6 +18,8 @@ def test_default_config_loads_with_paper_gripper():
     ({"limits.target_mass_min_g": 100.0}, "limits.target_mass_min_g"),
     ({"geometry.tray_center_mm": [1.0]}, "geometry.tray_center_mm"),
     ({"camera.fps": 2.5}, "camera.fps"),
+    ({"scale.held_lift_max_z_mm": 100.0}, "scale.held_lift_max_z_mm"),  # below safe_z_mm
+    ({"scale.held_lift_step_mm": -1.0}, "scale.held_lift_step_mm"),
 ])
 def test_bad_values_are_rejected_naming_the_key(override, key):
     with pytest.raises(ConfigError, match=f"^{key.replace('.', '[.]')}"):

@@ -111,7 +111,8 @@ def test_failure_after_grasp_leaves_material_held_and_arm_raised(cfg):
     rec = cycle.run(PickRequest(method="gi", material="staples", aperture_mm=40))
     assert rec.status is Status.SCALE_NOT_SETTLED
     assert ledger.held_g > 0 and ledger.tray_g == 0.0
-    assert devices.arm.pose().z_mm == cfg.geometry.safe_z_mm
+    # raised: at safe height, or above it where the clearing lift took the held portion
+    assert cfg.geometry.safe_z_mm <= devices.arm.pose().z_mm <= cfg.scale.held_lift_max_z_mm
 
 
 def test_no_pick_on_an_empty_pile(cfg):
@@ -235,6 +236,44 @@ def test_closed_loop_weighs_a_top_up_against_the_pile_as_it_is_before_that_pick(
     assert rec.actions[0].held_g == pytest.approx(8.0, abs=0.01)
     assert rec.actions[1].held_g == pytest.approx(2.4, abs=0.01)  # not 2.4 - 2.0
     assert rec.picked_g == pytest.approx(ledger.tray_g)
+
+
+def _draped(cfg, method, drape_clear_z_mm, **scale):
+    """A portion that lies half on the pile until the plates are above `drape_clear_z_mm`."""
+    devices, ledger = bench_devices()
+    ledger.drape_clear_z_mm = drape_clear_z_mm
+    cfg = dataclasses.replace(cfg, scale=dataclasses.replace(cfg.scale, **scale))
+    req = {"target_g": 8.0, "model": _bench_model()} if method is Method.CLOSED_LOOP else {"aperture_mm": 40.0}
+    rec = PickCycle(devices, cfg).run(PickRequest(method=method, material="staples", **req))
+    return rec, ledger
+
+
+@pytest.mark.parametrize("method", [Method.SNP, Method.CLOSED_LOOP])
+def test_a_held_weighing_that_does_not_settle_lifts_the_portion_clear_and_weighs_again(cfg, method):
+    rec, ledger = _draped(cfg, method, drape_clear_z_mm=200.0)  # safe 150 + one 60 mm step clears
+    assert rec.status is Status.OK, rec.error
+    assert rec.extra["held_lifts"] == 1
+    first = rec.actions[0]  # the whole portion (0.24 g per mm on the bench), not the half on the pile
+    assert first.held_g == pytest.approx(0.24 * first.aperture_mm, abs=0.01)
+    assert rec.picked_g == pytest.approx(ledger.tray_g)
+    moves = [tuple(e.split()[1].split(",")) for e in ledger.log if e.startswith("arm ")]
+    k = next(i for i, m in enumerate(moves) if m[2] == "210")
+    assert moves[k - 1] == (*moves[k][:2], "150")  # straight up from where it was weighed,
+    assert moves[k + 1][0] == "320"                # then over to the tray
+
+
+def test_a_portion_that_stays_on_the_pile_up_to_the_lift_limit_ends_unsettled_and_held(cfg):
+    rec, ledger = _draped(cfg, Method.SNP, drape_clear_z_mm=1000.0)
+    assert rec.status is Status.SCALE_NOT_SETTLED
+    assert "held at z 330 mm" in rec.error
+    assert rec.extra["held_lifts"] == 3  # 150 -> 210 -> 270 -> 330, the configured top
+    assert ledger.held_g > 0 and ledger.tray_g == 0  # nothing dropped on a reading it could not trust
+
+
+def test_with_the_clearing_lift_off_an_unsettled_held_weighing_ends_the_trial(cfg):
+    rec, ledger = _draped(cfg, Method.CLOSED_LOOP, drape_clear_z_mm=200.0, held_lift_step_mm=0.0)
+    assert rec.status is Status.SCALE_NOT_SETTLED and "held at z 150 mm" in rec.error
+    assert "held_lifts" not in rec.extra
 
 
 def test_a_bug_mid_trial_is_a_stored_internal_error_with_the_station_safe(cfg, monkeypatch, caplog):

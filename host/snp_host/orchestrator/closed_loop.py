@@ -28,14 +28,6 @@ if TYPE_CHECKING:
 RETURN_CLEARANCE_MM = 30.0  # plate tips above the pile's top while returning material
 
 
-def _held_now(cycle: PickCycle, t: _Trial, pile_before_g: float) -> float:
-    with cycle._phase(t, "weigh_held"):
-        assert cycle.devices.pile_scale is not None
-        t.pile_after_g = cycle._weigh(cycle.devices.pile_scale, "pile")
-    t.held_g = pile_before_g - t.pile_after_g
-    return t.held_g
-
-
 def _top_up_aperture(cycle: PickCycle, t: _Trial, model: Any, remaining_g: float) -> float:
     lim = cycle.config.limits
     if model is None:
@@ -96,7 +88,7 @@ def run_closed_loop(cycle: PickCycle, t: _Trial) -> None:
         cycle._capture_and_plan(t, aperture)
         cycle._pick(t, aperture)
         n += 1
-        held = _held_now(cycle, t, pile_ref)
+        held = cycle._weigh_held(t, pile_ref)
         t.actions.append(Action("pick", aperture, held))
         cycle.telemetry.publish("action", {"trial_id": t.trial_id, "kind": "pick", "held_g": held})
         if held > remaining + tol and lim.closed_loop_repick_shrink_mm > 0:  # 0: no cap at all
@@ -107,7 +99,7 @@ def run_closed_loop(cycle: PickCycle, t: _Trial) -> None:
             w = _return_excess(cycle, t, kind, k)
             n += 1
             before = held
-            held = _held_now(cycle, t, pile_ref)
+            held = cycle._weigh_held(t, pile_ref)
             t.actions.append(Action(kind, w, held))
             cycle.telemetry.publish("action", {"trial_id": t.trial_id, "kind": kind, "held_g": held})
             # An opening that released nothing: the material hangs on; shake next (and back).

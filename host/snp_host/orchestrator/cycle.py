@@ -247,11 +247,8 @@ class PickCycle:
         self._capture_and_plan(t, t.aperture_mm)
         self._pick(t, t.aperture_mm)
         if differential:
-            assert self.devices.pile_scale is not None
-            with self._phase(t, "weigh_held"):
-                t.pile_after_g = self._weigh(self.devices.pile_scale, "pile")
-                assert t.pile_before_g is not None
-                t.held_g = t.pile_before_g - t.pile_after_g
+            assert t.pile_before_g is not None
+            self._weigh_held(t, t.pile_before_g)
         t.actions.append(Action("pick", t.aperture_mm, t.held_g))
         self._drop_and_weigh(t)
 
@@ -370,6 +367,31 @@ class PickCycle:
             assert self.devices.pile_scale is not None
             return self._weigh(self.devices.pile_scale, "pile")
 
+    def _weigh_held(self, t: _Trial, pile_ref_g: float) -> float:
+        """Held mass = the pile scale's reference minus its reading with the portion lifted.
+
+        Material hanging from the plates that still lies on the pile (a chain of rocket
+        leaves) keeps the reading moving and part of the portion on the pile: the plates go
+        up by scale.held_lift_step_mm until the reading settles or held_lift_max_z_mm."""
+        s, arm = self.config.scale, self.devices.arm
+        assert self.devices.pile_scale is not None
+        with self._phase(t, "weigh_held"):
+            while True:
+                r = self._read(self.devices.pile_scale)
+                here = arm.pose()
+                z = min(here.z_mm + s.held_lift_step_mm, s.held_lift_max_z_mm)
+                if r.settled or s.held_lift_step_mm <= 0 or z <= here.z_mm + 0.5:
+                    break
+                self._move(Pose(here.x_mm, here.y_mm, z, here.yaw_deg), self.config.arm.lift_speed_mm_s)
+                t.extra["held_lifts"] = int(t.extra.get("held_lifts", 0)) + 1
+            if not r.settled:
+                raise TrialAborted(Status.SCALE_NOT_SETTLED,
+                                   f"pile scale not settled within {s.timeout_s:g} s with the portion held at "
+                                   f"z {here.z_mm:.0f} mm (std {r.std_g:.3f} g > {s.settle_std_g:g} g)")
+            t.pile_after_g = float(r.mass_g)
+        t.held_g = pile_ref_g - t.pile_after_g
+        return t.held_g
+
     def _weigh_landed(self, scale: Scale, which: str, max_reads: int = 4) -> float:
         """After a drop: settled readings until two in a row agree, so that an item still
         falling or bouncing (not on the scale, so the reading is steady without it) is
@@ -384,9 +406,16 @@ class PickCycle:
         return last
 
     def _weigh(self, scale: Scale, which: str) -> float:
+        return self._settled(self._read(scale), which)
+
+    def _read(self, scale: Scale) -> MassReading:
         s = self.config.scale
         r: MassReading = self._call("scale", scale.mass_g, s.window_s, s.settle_std_g, s.timeout_s)
         self._check_stop()
+        return r
+
+    def _settled(self, r: MassReading, which: str) -> float:
+        s = self.config.scale
         if not r.settled:
             raise TrialAborted(Status.SCALE_NOT_SETTLED,
                                f"{which} scale not settled within {s.timeout_s:g} s (std {r.std_g:.3f} g > {s.settle_std_g:g} g)")
