@@ -86,9 +86,11 @@ class ScaleConfig:
     weigh_held_open_loop: bool = _f(False)  # also weigh the held portion in FP/GI/SnP (needs a pile scale)
     # A held weighing that does not settle (material hanging from the plates still lying on
     # the pile, as rocket leaves do) raises the plates this much and weighs again, up to
-    # held_lift_max_z_mm (plate tips). 0 = never: the trial ends scale_not_settled.
+    # held_lift_max_z_mm (plate tips); below the top a reading gets held_lift_after_s to
+    # settle, at the top timeout_s. Step 0 = never: the trial ends scale_not_settled.
     held_lift_step_mm: float = _f(60.0, lo=0.0, hi=500.0)
     held_lift_max_z_mm: float = _f(330.0, lo=0.0, hi=1000.0, lo_open=True)
+    held_lift_after_s: float = _f(1.0, lo=0.0, hi=120.0, lo_open=True)  # unsettled this long below the top: lift
 
 
 @dataclass(frozen=True)

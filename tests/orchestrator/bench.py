@@ -43,6 +43,7 @@ class Ledger:
 class BenchScale:
     def __init__(self, ledger: Ledger, which: str, arm: BenchArm | None = None) -> None:
         self.ledger, self.which, self.offset, self.arm = ledger, which, 0.0, arm
+        self.timeouts_s: list[float] = []
 
     def _raw(self) -> float:
         return self.ledger.pile_g if self.which == "pile" else self.ledger.tray_g
@@ -54,6 +55,7 @@ class BenchScale:
                timeout_s: float = 5.0) -> MassReading:
         if f"{self.which}_scale_fault" in self.ledger.faults:
             raise DeviceError(f"{self.which} scale: HX711 not ready")
+        self.timeouts_s.append(timeout_s)
         settled = f"{self.which}_unsettled" not in self.ledger.faults
         raw = self._raw()
         if self.which == "pile" and self.ledger.held_g > 0 and self.arm is not None \

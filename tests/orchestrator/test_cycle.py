@@ -245,12 +245,12 @@ def _draped(cfg, method, drape_clear_z_mm, **scale):
     cfg = dataclasses.replace(cfg, scale=dataclasses.replace(cfg.scale, **scale))
     req = {"target_g": 8.0, "model": _bench_model()} if method is Method.CLOSED_LOOP else {"aperture_mm": 40.0}
     rec = PickCycle(devices, cfg).run(PickRequest(method=method, material="staples", **req))
-    return rec, ledger
+    return rec, ledger, devices.pile_scale.timeouts_s
 
 
 @pytest.mark.parametrize("method", [Method.SNP, Method.CLOSED_LOOP])
 def test_a_held_weighing_that_does_not_settle_lifts_the_portion_clear_and_weighs_again(cfg, method):
-    rec, ledger = _draped(cfg, method, drape_clear_z_mm=200.0)  # safe 150 + one 60 mm step clears
+    rec, ledger, _ = _draped(cfg, method, drape_clear_z_mm=200.0)  # safe 150 + one 60 mm step clears
     assert rec.status is Status.OK, rec.error
     assert rec.extra["held_lifts"] == 1
     first = rec.actions[0]  # the whole portion (0.24 g per mm on the bench), not the half on the pile
@@ -263,16 +263,20 @@ def test_a_held_weighing_that_does_not_settle_lifts_the_portion_clear_and_weighs
 
 
 def test_a_portion_that_stays_on_the_pile_up_to_the_lift_limit_ends_unsettled_and_held(cfg):
-    rec, ledger = _draped(cfg, Method.SNP, drape_clear_z_mm=1000.0)
+    rec, ledger, timeouts_s = _draped(cfg, Method.SNP, drape_clear_z_mm=1000.0)
     assert rec.status is Status.SCALE_NOT_SETTLED
     assert "held at z 330 mm" in rec.error
     assert rec.extra["held_lifts"] == 3  # 150 -> 210 -> 270 -> 330, the configured top
+    # a short wait at each height below the top, the full timeout at the top
+    s = cfg.scale
+    assert timeouts_s[-4:] == [s.held_lift_after_s] * 3 + [s.timeout_s] and s.held_lift_after_s < s.timeout_s
     assert ledger.held_g > 0 and ledger.tray_g == 0  # nothing dropped on a reading it could not trust
 
 
 def test_with_the_clearing_lift_off_an_unsettled_held_weighing_ends_the_trial(cfg):
-    rec, ledger = _draped(cfg, Method.CLOSED_LOOP, drape_clear_z_mm=200.0, held_lift_step_mm=0.0)
+    rec, _, timeouts_s = _draped(cfg, Method.CLOSED_LOOP, drape_clear_z_mm=200.0, held_lift_step_mm=0.0)
     assert rec.status is Status.SCALE_NOT_SETTLED and "held at z 150 mm" in rec.error
+    assert timeouts_s[-1] == cfg.scale.timeout_s
     assert "held_lifts" not in rec.extra
 
 

@@ -372,15 +372,19 @@ class PickCycle:
 
         Material hanging from the plates that still lies on the pile (a chain of rocket
         leaves) keeps the reading moving and part of the portion on the pile: the plates go
-        up by scale.held_lift_step_mm until the reading settles or held_lift_max_z_mm."""
+        up by scale.held_lift_step_mm until the reading settles or held_lift_max_z_mm (where
+        an unsettled reading ends the trial, the portion held)."""
         s, arm = self.config.scale, self.devices.arm
         assert self.devices.pile_scale is not None
         with self._phase(t, "weigh_held"):
             while True:
-                r = self._read(self.devices.pile_scale)
                 here = arm.pose()
                 z = min(here.z_mm + s.held_lift_step_mm, s.held_lift_max_z_mm)
-                if r.settled or s.held_lift_step_mm <= 0 or z <= here.z_mm + 0.5:
+                top = s.held_lift_step_mm <= 0 or z <= here.z_mm + 0.5
+                # Below the top, a short wait: hanging material drags leaves out of the heap
+                # the longer it lies on it.
+                r = self._read(self.devices.pile_scale, s.timeout_s if top else min(s.held_lift_after_s, s.timeout_s))
+                if r.settled or top:
                     break
                 self._move(Pose(here.x_mm, here.y_mm, z, here.yaw_deg), self.config.arm.lift_speed_mm_s)
                 t.extra["held_lifts"] = int(t.extra.get("held_lifts", 0)) + 1
@@ -408,9 +412,10 @@ class PickCycle:
     def _weigh(self, scale: Scale, which: str) -> float:
         return self._settled(self._read(scale), which)
 
-    def _read(self, scale: Scale) -> MassReading:
+    def _read(self, scale: Scale, timeout_s: float | None = None) -> MassReading:
         s = self.config.scale
-        r: MassReading = self._call("scale", scale.mass_g, s.window_s, s.settle_std_g, s.timeout_s)
+        r: MassReading = self._call("scale", scale.mass_g, s.window_s, s.settle_std_g,
+                                    s.timeout_s if timeout_s is None else timeout_s)
         self._check_stop()
         return r
 
