@@ -5,7 +5,11 @@ import dataclasses
 import pytest
 from bench import bench_devices
 from snp_host.orchestrator import PickCycle, PickRequest
-from snp_host.orchestrator.experiments.analysis import held_before_drop_g, held_vs_tray
+from snp_host.orchestrator.experiments.analysis import (
+    clearing_lifts,
+    held_before_drop_g,
+    held_vs_tray,
+)
 from snp_host.orchestrator.records import Action
 
 
@@ -29,3 +33,10 @@ def test_items_lost_on_the_way_to_the_tray_are_counted(cfg):
     note = held_vs_tray(recs)
     assert "1 of 2 trials lost more than 0.3 g" in note and "0 gained more" in note
     assert held_vs_tray(recs[2:]) == ""
+
+
+def test_held_weighings_lifted_clear_are_counted(cfg):
+    recs = [_with(cfg, [Action("pick", 40.0, 1.0)], 1.0) for _ in range(3)]
+    recs[0] = dataclasses.replace(recs[0], extra={**recs[0].extra, "held_lifts": 2})
+    assert clearing_lifts(recs) == "held weighing lifted clear of the pile in 1 of 3 trials (2 lifts; 1 of those trials ended ok)"
+    assert clearing_lifts(recs[1:]) == ""

@@ -117,6 +117,23 @@ def held_vs_tray(recs: list[TrialRecord], tol_g: float = 0.3) -> str:
             f"{int((d < -tol_g).sum())} gained more")
 
 
+def clearing_lifts(recs: list[TrialRecord]) -> str:
+    """Held weighings that did not settle until the plates were raised (scale.held_lift_*):
+    material hanging from the plates onto the pile."""
+    lifts = [int(r.extra.get("held_lifts", 0)) for r in recs]
+    n = sum(k > 0 for k in lifts)
+    if not n:
+        return ""
+    ok = sum(k > 0 and r.ok for k, r in zip(lifts, recs, strict=True))
+    return (f"held weighing lifted clear of the pile in {n} of {len(recs)} trials "
+            f"({sum(lifts)} lifts; {ok} of those trials ended ok)")
+
+
+def _held_notes(recs: list[TrialRecord]) -> list[str]:
+    """The notes on held weighings that apply to every report with a pile scale."""
+    return [n for n in (scale_disagreements(recs), held_vs_tray(recs), clearing_lifts(recs)) if n]
+
+
 def _failures(recs: list[TrialRecord]) -> str:
     bad = defaultdict(int)
     for r in recs:
@@ -223,10 +240,7 @@ def analyse_h2(recs: list[TrialRecord], out: Path) -> Analysis:
                    f"(deviations from each cell's median): {pooled.fmt()}")
     summary["pooled_bf_p"] = pooled.p
     t.notes.append(f"failed trials: {_failures(recs)}")
-    if disagree := scale_disagreements(recs):
-        t.notes.append(disagree)
-    if lost := held_vs_tray(recs):
-        t.notes.append(lost)
+    t.notes.extend(_held_notes(recs))
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6, 4))
     ax.plot(ls, [summary["cells"][lv]["fp_sd"] for lv in ls], "o-", label="FP (sim)")
@@ -278,10 +292,7 @@ def _pe_table(title: str, recs: list[TrialRecord], methods: tuple[str, ...], pap
         summary[f"{row}|{mt:g}"] = {m: (float(x.mean()) if len(x) else None) for m, x in zip(methods, pes, strict=True)}
         summary[f"{row}|{mt:g}"]["welch_p"] = w.p
     t.notes.append(f"failed trials: {_failures(targeted)}")
-    if disagree := scale_disagreements(targeted):
-        t.notes.append(disagree)
-    if lost := held_vs_tray(targeted):
-        t.notes.append(lost)
+    t.notes.extend(_held_notes(targeted))
     return t, summary
 
 
