@@ -41,7 +41,9 @@ scale; closed loop, or scale.weigh_held_open_loop)], park (arm out of the camera
 capture, plan (FP: fixed point; GI/SnP: snp_host.planner on the pile region only), approach,
 descend, spread (SnP) | grasp (FP/GI), lift, [weigh_held, return | shake, weigh_held, ...],
 weigh_tray, transfer, drop, weigh. The closed loop repeats capture..weigh for top-ups; its
-first pick asks the model for min(target, what one pick covers).
+first pick asks the model for min(target, what one pick covers). A weigh_held that does not
+settle raises the held portion in steps (scale.held_lift_*) before it gives up: material
+hanging from the plates onto the pile; the lifts are counted in rec.extra["held_lifts"].
 
 Experiments (snp_host.orchestrator.experiments):
     from snp_host.orchestrator.experiments.runner import run_experiment, start_experiment
