@@ -1,4 +1,5 @@
-"""`Scale` backend: a load cell under a platform, read like an HX711 at 80 samples/s.
+"""`Scale` backend: a load cell under a platform, read like an HX711 at 80 samples/s
+(each sample the mean load over its conversion period).
 
 The physical load is the platform mount's constraint force (station.py); the cell adds
 Gaussian noise (default 0.02 g per sample, a 10 kg parallel-beam cell on a 24-bit HX711 at
@@ -36,17 +37,25 @@ class SimScale:
         g = st.container_load_g() if self.platform == "container" else st.tray_load_g()
         return g * (1.0 + self.nonlinearity_frac * g / 10000.0)
 
-    def sample_g(self) -> float:
-        return self.raw_load_g() + float(self._rng.normal(0.0, self.noise_g)) - self._tare_g
+    def sample_g(self, load_g: float | None = None) -> float:
+        """One reading: of `load_g` (default the load now), with the cell's noise."""
+        g = self.raw_load_g() if load_g is None else load_g
+        return g + float(self._rng.normal(0.0, self.noise_g)) - self._tare_g
 
     def _window(self, window_s: float) -> np.ndarray:
+        """`window_s` of samples, each the mean load over its conversion period: an HX711
+        integrates over its 12.5 ms at 80 SPS, which also averages Bullet's step-to-step
+        contact jitter on an awake heap (about +-2 g on a 60 g rocket heap)."""
         st = self.station
         n = max(1, int(round(window_s * self.rate_hz)))
         every = max(1, int(round(1.0 / (self.rate_hz * st.settings.dt_s))))
         out = np.zeros(n)
         for k in range(n):
-            st.step(every)
-            out[k] = self.sample_g()
+            load_g = 0.0
+            for _ in range(every):
+                st.step(1)
+                load_g += self.raw_load_g()
+            out[k] = self.sample_g(load_g / every)
         return out
 
     def tare(self) -> None:

@@ -202,6 +202,7 @@ class SimStation:
             self._step_index = 0
             self._frozen = {"pile": set(), "tray": set()}
             self._frozen_g = {"pile": 0.0, "tray": 0.0}
+            self._held_loads_g: dict[str, float] | None = None
             self._rest_snap = {}
             self.timing = _Timing()
             z0 = lay.safe_z_mm
@@ -259,6 +260,7 @@ class SimStation:
                 if self.flex:
                     apply_springs(c, self.flex.values())
                 pb.stepSimulation(physicsClientId=c)
+                self._held_loads_g = None  # the contacts are this step's now
                 self.sim_time_s += dt
                 self._step_index += 1
                 if self.freeze_resting:
@@ -359,6 +361,7 @@ class SimStation:
                 return
         if not resting(*speeds, self.sleep_speed_mm_s, self.sleep_spin_deg_s):
             return
+        self._hold_loads()
         for i in idx:
             b = self.bodies[i]
             if i in self.flex:
@@ -418,9 +421,18 @@ class SimStation:
             return None
         return window_speeds(snap[2], current, now - snap[0])
 
+    def _hold_loads(self) -> None:
+        """Before freezing or thawing: the platforms' loads as the last step left them, read
+        until the next step. A thawed item's contacts only come back with that step, so
+        the scales read the pile without it (0 g) for one sample otherwise."""
+        if self._held_loads_g is None:
+            self._held_loads_g = {"pile": self._frozen_g["pile"] + self._platform_load_g(self.pile_pf, "pile"),
+                                  "tray": self._frozen_g["tray"] + self._platform_load_g(self.tray_pf, "tray")}
+
     def _thaw(self, group: str) -> None:
         st = self.settings
         c = self.client
+        self._hold_loads()
         for i in sorted(self._frozen[group]):
             if i in self.flex:
                 thaw_herb(c, self.flex[i])
@@ -597,10 +609,14 @@ class SimStation:
         weighs exactly its mass; contacts from anything awake are added.
         """
         with self.lock:
+            if self._held_loads_g is not None:
+                return self._held_loads_g["pile"]
             return self._frozen_g["pile"] + self._platform_load_g(self.pile_pf, "pile")
 
     def tray_load_g(self) -> float:
         with self.lock:
+            if self._held_loads_g is not None:
+                return self._held_loads_g["tray"]
             return self._frozen_g["tray"] + self._platform_load_g(self.tray_pf, "tray")
 
     # ------------------------------------------------------------------ vibration

@@ -3,6 +3,7 @@
 import pybullet as pb
 import pytest
 from snp_sim.materials import material
+from snp_sim.scale import SimScale
 from snp_sim.settings import FAST
 from snp_sim.station import SimStation
 
@@ -42,3 +43,23 @@ def test_the_same_item_moving_towards_the_pile_thaws_it(pile_with_a_staple_besid
                          physicsClientId=s.client)
     s.step(2)
     assert s.frozen_items() == set()
+
+
+def test_the_scales_read_the_pile_through_a_thaw():
+    # Until session 15 a thaw at the end of a step left the platform with no contacts (they
+    # come back with the next step) and nothing counted as frozen: the pile scale read 0 g
+    # for that sample, which kept a flapping rocket heap "not settled" (std ~6 g a window).
+    s = SimStation(material("staples", pile_mass_g=3.0), seed=4, settings=FAST)
+    try:
+        pile_g = float(s.item_mass_g.sum())
+        s.advance(0.5)
+        assert s.frozen_items() == set(range(len(s.bodies)))
+        s.thaw()
+        assert s.container_load_g() == pytest.approx(pile_g, rel=1e-9)  # until the next step
+        s.freeze_resting = False
+        # The next few steps bounce (0.7-1.3x the weight as contacts re-form); a sample is the
+        # mean over its 12.5 ms conversion, as an HX711's.
+        w = SimScale(s, "container", noise_g=0.0)._window(0.05)
+        assert w == pytest.approx([pile_g] * 4, rel=0.02)
+    finally:
+        s.close()

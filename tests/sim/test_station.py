@@ -29,6 +29,29 @@ def test_container_scale_reads_the_pile_mass(staples10):
     assert reading.mass_g == pytest.approx(float(s.item_mass_g.sum()), abs=0.5)
 
 
+def test_an_awake_piles_readings_average_out_the_solvers_step_to_step_jitter():
+    # A sample is the mean load over its 12.5 ms conversion (HX711, 80 SPS), not one step's
+    # contact forces, which jitter on an awake heap: 0.035 g s.d. on 30 g of plastic herbs at
+    # rest, 1.45 g on 60 g of rocket, far over a 0.2 g settle criterion (session 15).
+    s = SimStation(material("herbs-plastic"), seed=4)  # the shipped physics
+    try:
+        s.advance(1.0)
+        s.thaw()
+        s.freeze_resting = False
+        s.advance(0.3)
+        every = round(1.0 / (80.0 * s.settings.dt_s))
+        sc = SimScale(s, "container", noise_g=0.0)
+        loads, load_now = [], sc.raw_load_g
+        sc.raw_load_g = lambda: loads.append(load_now()) or loads[-1]
+        w = sc._window(0.5)
+        assert len(loads) == every * len(w)      # every step of each conversion period
+        instants = loads[every - 1::every]        # what one step's forces at each sample read
+        assert np.std(w) < 0.3 * np.std(instants) and np.std(instants) > 0.01
+        assert np.mean(w) == pytest.approx(float(s.item_mass_g.sum()), abs=0.05)
+    finally:
+        s.close()
+
+
 def test_tray_scale_reads_zero_when_empty(staples10):
     reading = SimScale(staples10, "tray").mass_g(window_s=0.25)
     assert reading.mass_g == pytest.approx(0.0, abs=0.1)
