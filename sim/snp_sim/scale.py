@@ -45,7 +45,7 @@ class SimScale:
     def _window(self, window_s: float) -> np.ndarray:
         """`window_s` of samples, each the mean load over its conversion period: an HX711
         integrates over its 12.5 ms at 80 SPS, which also averages Bullet's step-to-step
-        contact jitter on an awake heap (about +-2 g on a 60 g rocket heap)."""
+        contact jitter on an awake heap (s.d. 1.45 g on a 60 g rocket heap, 0.27 g averaged)."""
         st = self.station
         n = max(1, int(round(window_s * self.rate_hz)))
         every = max(1, int(round(1.0 / (self.rate_hz * st.settings.dt_s))))
