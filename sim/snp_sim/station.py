@@ -426,8 +426,7 @@ class SimStation:
         until the next step. A thawed item's contacts only come back with that step, so
         the scales read the pile without it (0 g) for one sample otherwise."""
         if self._held_loads_g is None:
-            self._held_loads_g = {"pile": self._frozen_g["pile"] + self._platform_load_g(self.pile_pf, "pile"),
-                                  "tray": self._frozen_g["tray"] + self._platform_load_g(self.tray_pf, "tray")}
+            self._held_loads_g = {g: self._load_g(g) for g in ("pile", "tray")}
 
     def _thaw(self, group: str) -> None:
         st = self.settings
@@ -609,15 +608,18 @@ class SimStation:
         weighs exactly its mass; contacts from anything awake are added.
         """
         with self.lock:
-            if self._held_loads_g is not None:
-                return self._held_loads_g["pile"]
-            return self._frozen_g["pile"] + self._platform_load_g(self.pile_pf, "pile")
+            return self._load_g("pile")
 
     def tray_load_g(self) -> float:
         with self.lock:
-            if self._held_loads_g is not None:
-                return self._held_loads_g["tray"]
-            return self._frozen_g["tray"] + self._platform_load_g(self.tray_pf, "tray")
+            return self._load_g("tray")
+
+    def _load_g(self, group: str) -> float:
+        """A group's platform load: held across a freeze or thaw (`_hold_loads`), else live."""
+        if self._held_loads_g is not None:
+            return self._held_loads_g[group]
+        pf = self.pile_pf if group == "pile" else self.tray_pf
+        return self._frozen_g[group] + self._platform_load_g(pf, group)
 
     # ------------------------------------------------------------------ vibration
     def vibrate(self, duty: float, duration_s: float, frequency_hz: float = 25.0,

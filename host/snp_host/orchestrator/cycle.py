@@ -388,11 +388,7 @@ class PickCycle:
                     break
                 self._move(Pose(here.x_mm, here.y_mm, z, here.yaw_deg), self.config.arm.lift_speed_mm_s)
                 t.extra["held_lifts"] = int(t.extra.get("held_lifts", 0)) + 1
-            if not r.settled:
-                raise TrialAborted(Status.SCALE_NOT_SETTLED,
-                                   f"pile scale not settled within {s.timeout_s:g} s with the portion held at "
-                                   f"z {here.z_mm:.0f} mm (std {r.std_g:.3f} g > {s.settle_std_g:g} g)")
-            t.pile_after_g = float(r.mass_g)
+            t.pile_after_g = self._settled(r, "pile", f" with the portion held at z {here.z_mm:.0f} mm")
         t.held_g = pile_ref_g - t.pile_after_g
         return t.held_g
 
@@ -419,11 +415,11 @@ class PickCycle:
         self._check_stop()
         return r
 
-    def _settled(self, r: MassReading, which: str) -> float:
+    def _settled(self, r: MassReading, which: str, where: str = "") -> float:
         s = self.config.scale
         if not r.settled:
             raise TrialAborted(Status.SCALE_NOT_SETTLED,
-                               f"{which} scale not settled within {s.timeout_s:g} s (std {r.std_g:.3f} g > {s.settle_std_g:g} g)")
+                               f"{which} scale not settled within {s.timeout_s:g} s{where} (std {r.std_g:.3f} g > {s.settle_std_g:g} g)")
         return float(r.mass_g)
 
     def _descend(self, t: _Trial, pose: Pose) -> None:
