@@ -426,7 +426,7 @@ class SimStation:
         until the next step. A thawed item's contacts only come back with that step, so
         the scales read the pile without it (0 g) for one sample otherwise."""
         if self._held_loads_g is None:
-            self._held_loads_g = {g: self._load_g(g) for g in ("pile", "tray")}
+            self._held_loads_g = {g: self._group_load_g(g) for g in ("pile", "tray")}
 
     def _thaw(self, group: str) -> None:
         st = self.settings
@@ -608,13 +608,13 @@ class SimStation:
         weighs exactly its mass; contacts from anything awake are added.
         """
         with self.lock:
-            return self._load_g("pile")
+            return self._group_load_g("pile")
 
     def tray_load_g(self) -> float:
         with self.lock:
-            return self._load_g("tray")
+            return self._group_load_g("tray")
 
-    def _load_g(self, group: str) -> float:
+    def _group_load_g(self, group: str) -> float:
         """A group's platform load: held across a freeze or thaw (`_hold_loads`), else live."""
         if self._held_loads_g is not None:
             return self._held_loads_g[group]
