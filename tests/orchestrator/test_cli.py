@@ -54,3 +54,12 @@ def test_experiment_rejects_bad_overrides(tmp_path, capsys):
     assert main(["experiment", "h2", "--out", str(tmp_path), "--set", "gripper.max_aperture_mm=-1"]) == 2
     assert "gripper.max_aperture_mm" in capsys.readouterr().err
     assert main(["experiment", "h2", "--out", str(tmp_path), "--set", "novalue"]) == 2
+
+
+def test_experiment_pool_refuses_a_missing_store_in_one_line(tmp_path, capsys):
+    args = ["experiment", "pool", "h2", "--db", str(tmp_path / "a.db"), "--db", str(tmp_path / "b.db"),
+            "--out", str(tmp_path / "pooled")]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err == f"snp: error: no trial store at {tmp_path / 'a.db'}\n"
+    assert not (tmp_path / "a.db").exists() and not (tmp_path / "pooled").exists()

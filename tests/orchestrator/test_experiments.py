@@ -39,8 +39,13 @@ def test_short_experiment_writes_tables_and_plots(tmp_path, cfg, name, kwargs, n
     if name == "closed-loop":
         text = res.tables_md.read_text()
         assert "CLOSED_LOOP PE" in text and "closed-loop actions" in text
+        # the registered test: every target's portions in one comparison
+        cl = TrialStore(tmp_path / "t.db").trials(method="closed_loop", status="ok")
+        snp = [r for r in TrialStore(tmp_path / "t.db").trials(method="snp", status="ok") if r.target_g]
+        assert f"n = {len(cl)}/{len(snp)}" in text and "pooled over targets, CLOSED_LOOP" in text
     if name == "h3":
         assert "parsley, rocket model" in res.tables_md.read_text()
+        assert "parsley, rocket model: pooled over targets, SNP" in res.tables_md.read_text()
     if name in ("h1", "h2"):
         # pooled over cells by deviations from each cell's median, not over raw masses
         assert "deviations from each cell's median" in res.tables_md.read_text()

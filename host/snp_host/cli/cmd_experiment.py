@@ -89,7 +89,23 @@ def _num(v: str) -> object:
     return {"true": True, "false": False}.get(v.lower(), v)
 
 
+def _pool(args: argparse.Namespace) -> int:
+    from snp_host.orchestrator.experiments.pool import pool_experiments
+
+    md, sources = pool_experiments(args.protocol, args.db, args.out)
+    print(f"{args.protocol} pooled over {len(sources)} runs "
+          f"({sum(s.n_trials for s in sources)} trials): {md}")
+    print(md.read_text())
+    return 0
+
+
 def register(cli: Cli) -> None:
+    p = cli.subcommand("experiment", "pool", "one report over replications stored in several trial stores",
+                       _pool)
+    p.add_argument("protocol", choices=NAMES, help="the protocol the runs share")
+    p.add_argument("--db", action="append", required=True, metavar="STORE[#EXPERIMENT_ID]",
+                   help="a run's trial store (twice or more); #ID picks one of several runs in it")
+    p.add_argument("--out", required=True, help="output directory (not one of the runs' own)")
     for name in NAMES:
         p = cli.subcommand("experiment", name, f"run the {name} protocol on the simulated station", _run,
                            group_help="the paper's experiments (and the closed loop) in simulation")

@@ -291,9 +291,28 @@ def _pe_table(title: str, recs: list[TrialRecord], methods: tuple[str, ...], pap
         t.rows.append(cells)
         summary[f"{row}|{mt:g}"] = {m: (float(x.mean()) if len(x) else None) for m, x in zip(methods, pes, strict=True)}
         summary[f"{row}|{mt:g}"]["welch_p"] = w.p
+    t.notes.extend(_pooled_over_targets(g, rows, methods))
     t.notes.append(f"failed trials: {_failures(targeted)}")
     t.notes.extend(_held_notes(targeted))
     return t, summary
+
+
+def _pooled_over_targets(g: dict[tuple[Any, ...], list[TrialRecord]], rows: list[tuple[Any, Any]],
+                         methods: tuple[str, ...]) -> list[str]:
+    """Per row, the last two methods' per-trial PE over all its targets: the registered tests
+    (one target's n is too small to show anything)."""
+    out = []
+    for row in sorted({r for r, _ in rows}, key=str):
+        a, b = (np.concatenate([_pe(g.get((row, mt, m), [])) for r, mt in rows if r == row])
+                for m in methods[-2:])
+        if len(a) < 2 or len(b) < 2:
+            continue
+        w, mw = welch_t(a, b), mann_whitney(a, b)
+        label = "" if row is None else f"{row}: "
+        out.append(f"{label}pooled over targets, {methods[-1].upper()} {mean_sd(b)} against "
+                   f"{methods[-2].upper()} {mean_sd(a)} g, Welch p = {w.p:.3g}, Mann-Whitney p = "
+                   f"{mw.p:.3g}, n = {len(b)}/{len(a)}")
+    return out
 
 
 def _pe_plot(recs: list[TrialRecord], methods: tuple[str, ...], out: Path, title: str,
