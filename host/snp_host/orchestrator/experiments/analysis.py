@@ -359,6 +359,30 @@ def analyse_closed_loop(recs: list[TrialRecord], out: Path, fits: dict[str, str]
     return Analysis([t, ft], [p], summary)
 
 
+def analyse(name: str, recs: list[TrialRecord], out: Path, fits: dict[str, str]) -> Analysis:
+    """The named protocol's tables and plots (`fits`: model descriptions, for h3/closed-loop)."""
+    if name == "h1":
+        return analyse_h1(recs, out)
+    if name == "h2":
+        return analyse_h2(recs, out)
+    if name == "h3":
+        return analyse_h3(recs, out, fits)
+    return analyse_closed_loop(recs, out, fits)
+
+
+def write_report(an: Analysis, out: Path, slug: str, head: str) -> tuple[Path, list[Path]]:
+    """`slug`.md (head, tables, plots) and one CSV per table in `out`."""
+    md = out / f"{slug}.md"
+    md.write_text(head + "\n".join(t.markdown() for t in an.tables)
+                  + "\n" + "\n".join(f"![{p.stem}]({p.name})" for p in an.plots) + "\n")
+    csvs = []
+    for i, t in enumerate(an.tables):
+        p = out / f"{slug}{'' if i == 0 else f'_{i}'}.csv"
+        t.write_csv(p)
+        csvs.append(p)
+    return md, csvs
+
+
 def throughput(recs: list[TrialRecord]) -> dict[str, float]:
     wall = np.array([r.wall_s for r in recs], dtype=float)
     return {"trials": float(len(recs)), "ok": float(sum(r.ok for r in recs)),

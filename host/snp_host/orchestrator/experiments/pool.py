@@ -77,23 +77,11 @@ def pool_experiments(name: str, stores: list[str], out_dir: str | Path) -> tuple
         if out.resolve() == s.store.resolve().parent:
             raise ValueError(f"--out {out} holds {s.store}: its run's plots would be overwritten")
     out.mkdir(parents=True, exist_ok=True)
-    if name == "h1":
-        an = analysis.analyse_h1(recs, out)
-    elif name == "h2":
-        an = analysis.analyse_h2(recs, out)
-    elif name == "h3":
-        an = analysis.analyse_h3(recs, out, fits)
-    else:
-        an = analysis.analyse_closed_loop(recs, out, fits)
-    slug = f"{name.replace('-', '_')}_pooled"
+    an = analysis.analyse(name, recs, out, fits)
     lines = [f"# Experiment {name}, pooled over {len(sources)} runs", ""]
     lines += [f"- {s.store} {s.experiment_id} (seed {s.seed}): {s.n_trials} trials" for s in sources]
     seeds = [s.seed for s in sources]
     if len(set(seeds)) < len(seeds):  # same seed: the same piles, so not independent samples
         lines += ["", "**Runs share a seed: their trials are not independent replications.**"]
-    md = out / f"{slug}.md"
-    md.write_text("\n".join(lines) + "\n\n" + "\n".join(t.markdown() for t in an.tables)
-                  + "\n" + "\n".join(f"![{p.stem}]({p.name})" for p in an.plots) + "\n")
-    for i, t in enumerate(an.tables):
-        t.write_csv(out / f"{slug}{'' if i == 0 else f'_{i}'}.csv")
+    md, _ = analysis.write_report(an, out, f"{name.replace('-', '_')}_pooled", "\n".join(lines) + "\n\n")
     return md, sources

@@ -233,28 +233,13 @@ def _report(name: str, proto: Protocol, st: TrialStore, eid: str, out: Path, n_n
             wall_s: float, skipped: list[str], planned: set[int]) -> ExperimentResult:
     recs = [r for r in st.trials(experiment_id=eid) if r.trial_index in planned]
     _, fits = _fit_all(proto, st, eid, planned)
-    if name == "h1":
-        an = analysis.analyse_h1(recs, out)
-    elif name == "h2":
-        an = analysis.analyse_h2(recs, out)
-    elif name == "h3":
-        an = analysis.analyse_h3(recs, out, fits)
-    else:
-        an = analysis.analyse_closed_loop(recs, out, fits)
+    an = analysis.analyse(name, recs, out, fits)
     tp = analysis.throughput(recs)
     for reason in skipped:
         an.tables[0].notes.append(f"later phase not run: {reason}")
-    slug = name.replace("-", "_")
-    md = out / f"{slug}.md"
     head = (f"# Experiment {name} ({eid})\n\n{len(recs)} trials ({int(tp['ok'])} ok), "
             f"median {tp['median_wall_s']:.2f} s wall per trial; protocol {json.dumps(proto.params)}\n\n")
-    md.write_text(head + "\n".join(t.markdown() for t in an.tables)
-                  + "\n" + "\n".join(f"![{p.stem}]({p.name})" for p in an.plots) + "\n")
-    csvs = []
-    for i, t in enumerate(an.tables):
-        p = out / f"{slug}{'' if i == 0 else f'_{i}'}.csv"
-        t.write_csv(p)
-        csvs.append(p)
+    md, csvs = analysis.write_report(an, out, name.replace("-", "_"), head)
     return ExperimentResult(eid, name, out, md, csvs, an.plots, len(recs), int(tp["ok"]), n_now, wall_s,
                             {**an.summary, "throughput": tp})
 
