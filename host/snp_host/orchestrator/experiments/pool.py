@@ -44,7 +44,8 @@ def _open(spec: str, name: str) -> tuple[Source, list[TrialRecord]]:
 
 
 def _training_fits(src: Source, recs: list[TrialRecord]) -> dict[str, str]:
-    """Each source's linear fits of its own training picks, as its run fitted them."""
+    """Each source's per-material linear fits of its own training picks (h3's protrusion model
+    is not refitted)."""
     out: dict[str, str] = {}
     train = [r for r in recs if r.ok and r.target_g is None and r.method in ("gi", "snp")]
     for mat, meth in sorted({(r.material, r.method) for r in train}):
@@ -72,7 +73,8 @@ def pool_experiments(name: str, stores: list[str], out_dir: str | Path) -> tuple
             raise ValueError(f"{src.experiment_id} given twice ({spec})")
         sources.append(src)
         recs += rs
-        fits.update(_training_fits(src, rs))
+        if name in ("h3", "closed-loop"):  # h1 and h2 fit nothing
+            fits.update(_training_fits(src, rs))
     for s in sources:  # the plots have the run's own file names
         if out.resolve() == s.store.resolve().parent:
             raise ValueError(f"--out {out} holds {s.store}: its run's plots would be overwritten")
