@@ -10,9 +10,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from snp_host.model import FitError, fit_model, samples_from_trials
 from snp_host.orchestrator.experiments import analysis
 from snp_host.orchestrator.experiments.protocols import EXPERIMENTS
+from snp_host.orchestrator.experiments.runner import fit_described
 from snp_host.orchestrator.records import TrialRecord
 from snp_host.store import TrialStore
 
@@ -50,10 +50,7 @@ def _training_fits(src: Source, recs: list[TrialRecord]) -> dict[str, str]:
     train = [r for r in recs if r.ok and r.target_g is None and r.method in ("gi", "snp")]
     for mat, meth in sorted({(r.material, r.method) for r in train}):
         rs = [r for r in train if r.material == mat and r.method == meth]
-        try:
-            out[f"{src.experiment_id} {mat}/{meth}"] = fit_model("linear", samples_from_trials(rs)).describe()
-        except FitError as exc:
-            out[f"{src.experiment_id} {mat}/{meth}"] = f"not fitted: {exc}"
+        out[f"{src.experiment_id} {mat}/{meth}"] = fit_described("linear", rs)[1]
     return out
 
 

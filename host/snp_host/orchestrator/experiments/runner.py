@@ -69,12 +69,20 @@ def _fit_all(proto: Protocol, store: TrialStore, eid: str,
         # Training picks of the requested repetitions only (an earlier, larger run's extra
         # repetitions stay stored but do not enter this run's fits).
         recs = [r for r in recs if r.target_g is None and r.trial_index in planned]
-        try:
-            models[key] = fit_model(kind, samples_from_trials(recs))
-            desc[key] = models[key].describe()
-        except FitError as exc:
-            desc[key] = f"not fitted: {exc}"
+        model, desc[key] = fit_described(kind, recs)
+        if model is not None:
+            models[key] = model
     return models, desc
+
+
+def fit_described(kind: str, recs: list[TrialRecord]) -> tuple[Any, str]:
+    """The model of `kind` fitted to these training picks and its description for the fits
+    table, or None and why it could not be fitted."""
+    try:
+        model = fit_model(kind, samples_from_trials(recs))
+    except FitError as exc:
+        return None, f"not fitted: {exc}"
+    return model, model.describe()
 
 
 class _Progress:
