@@ -144,6 +144,21 @@ def test_targets_stay_inside_the_common_coverage_on_tenth_gram_steps():
     assert _targets_in(3.0, 2.0, (0.5,)) == []
 
 
+def test_closed_loop_trains_where_asked_and_keeps_the_default_identity():
+    from snp_host.orchestrator.experiments.protocols import closed_loop
+
+    # The paper's real-herb training: ten picks at each of 20, 30, 40 mm, per method.
+    proto = closed_loop(4, 6, material="rocket", train_trials=10, train_apertures=(20, 30, 40))
+    train = next(proto.iter_phases({})).specs
+    assert sorted({s.aperture_mm for s in train}) == [20.0, 30.0, 40.0]
+    assert len(train) == 2 * 3 * 10 and {s.method for s in train} == {"gi", "snp"}
+    assert proto.identity()["train_apertures"] == [20.0, 30.0, 40.0]
+    # Runs stored before the option existed are found again by the same command.
+    assert "train_apertures" not in closed_loop(4, 6).identity()
+    with pytest.raises(ValueError, match="distinct apertures"):
+        closed_loop(4, 6, train_apertures=(30, 30))
+
+
 def _parallel_cli_experiment(tmp_path, min_trials: int) -> tuple[subprocess.Popen, object]:
     db, out = tmp_path / "t.db", tmp_path / "out"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([os.path.dirname(__file__), os.environ.get("PYTHONPATH", "")])}

@@ -191,10 +191,16 @@ def h3(trials: int, seed: int, train_trials: int | None = None,
 
 def closed_loop(trials: int, seed: int, material: str = "staples", train_trials: int | None = None,
                 fractions: tuple[float, ...] = (0.3, 0.7),
-                targets: tuple[float, ...] | None = None) -> Protocol:
-    """Open-loop GI and SnP against closed-loop SnP at the same targets."""
+                targets: tuple[float, ...] | None = None,
+                train_apertures: tuple[float, ...] = APERTURES_MM) -> Protocol:
+    """Open-loop GI and SnP against closed-loop SnP at the same targets.
+
+    `train_apertures`: where the training picks are made (the paper trains real herbs at
+    20, 30, 40 mm, ten picks each)."""
     nt = train_trials or trials
-    aps = (20.0, 30.0, 40.0, 50.0, 60.0)
+    aps = tuple(float(w) for w in train_apertures)
+    if len(set(aps)) < 2:
+        raise ValueError(f"train_apertures needs >= 2 distinct apertures, got {list(aps)}")
     train_rows = [dict(cell=f"cl/train/{meth}/w={w:g}", material=material, method=meth,
                        aperture_mm=w, labels={"w": w}) for meth in ("gi", "snp") for w in aps]
     fits = {f"{material}/{meth}": ("linear", [material], meth) for meth in ("gi", "snp")}
@@ -213,9 +219,12 @@ def closed_loop(trials: int, seed: int, material: str = "staples", train_trials:
                                  target_g=tg, model_key=key, labels={"m_t": tg}))
         return Phase("targets", _cells(seed, rows, trials))
 
-    return Protocol("closed-loop", {"trials": trials, "train_trials": nt, "material": material,
-                                    "fractions": list(fractions),
-                                    "targets": None if targets is None else list(targets)},
+    params: dict[str, Any] = {"trials": trials, "train_trials": nt, "material": material,
+                              "fractions": list(fractions),
+                              "targets": None if targets is None else list(targets)}
+    if aps != APERTURES_MM:  # only when set, so the stores of earlier runs keep their identity
+        params["train_apertures"] = list(aps)
+    return Protocol("closed-loop", params,
                     [lambda _m: Phase("train", _cells(seed, [dict(r) for r in train_rows], nt)),
                      test_phase], fits)
 
