@@ -203,25 +203,30 @@ class DemoStation:
         return self._pile_seed
 
     def calibration_run(self) -> list[dict[str, Any]]:
-        """Open-loop SnP at the calibration apertures, stored: the mass model's data."""
+        """Open-loop picks at the calibration apertures, stored: the mass model's data. Of
+        the method that sizes the demo's portions (SnP for the closed loop): each method's
+        targets are sized by a model of its own picks."""
         from snp_host.orchestrator import PickCycle, PickRequest
+        from snp_host.orchestrator.model_book import model_method
         from snp_host.store import TrialStore
 
         opts = self.opts
         cycle = PickCycle(self.devices, self.cfg, overlay_dir=self.out / "overlays")
-        self.say(f"calibration run: SnP at {list(opts.calibration_apertures_mm)} mm "
+        method = model_method(opts.method)
+        self.say(f"calibration run: {method} at {list(opts.calibration_apertures_mm)} mm "
                  f"x {opts.calibration_repeats}")
         rows = []
         with TrialStore(self.db_path) as store:
             seed_file = opts.seed_dataset
             if seed_file is not None and seed_file.is_file():
                 n = load_seed_dataset(seed_file, store)
-                self.say(f"mass model data: {n} shipped simulated trials from {seed_file}, "
-                         "plus this calibration run through the firmware")
+                self.say(f"mass model data: {n} shipped simulated SnP trials from {seed_file}"
+                         + (", plus" if method == "snp" else f" (not used by a {method} model);")
+                         + " this calibration run through the firmware")
             for rep in range(opts.calibration_repeats):
                 for w in opts.calibration_apertures_mm:
                     seed = self.next_pile()
-                    rec = cycle.run(PickRequest(method="snp", material=opts.material,
+                    rec = cycle.run(PickRequest(method=method, material=opts.material,
                                                 aperture_mm=w, seed=seed,
                                                 tags={"demo": "calibration", "repeat": rep}))
                     store.add_trial(rec)
@@ -290,7 +295,7 @@ class DemoStation:
                           for t, g in zip(w.t_board_us[keep], grams, strict=True)])
 
     def model_coverage_g(self) -> tuple[float, float] | None:
-        model = self.runtime.cycle.models.get(self.opts.material) if self.runtime else None
+        model = self.runtime.cycle.models.get(self.opts.material, self.opts.method) if self.runtime else None
         return None if model is None else tuple(model.coverage_g())  # type: ignore[return-value]
 
     def auto_targets(self) -> tuple[float, ...]:

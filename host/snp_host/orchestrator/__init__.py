@@ -23,7 +23,11 @@ API (for `snp sim trial`, the Zenoh service and the experiment runner)
 - `PickCycle.stop()` from any thread: halts arm and gripper at once; the trial ends
   STOPPED; latched until `clear_stop()`.
 - `PickCycle.tare()` zeroes the tray (and pile) scale. `cycle.config` is the StationConfig
-  (`config.to_dict()` for JSON). `set_model(material, model)` for target_g requests.
+  (`config.to_dict()` for JSON). Target requests are sized by `cycle.models`, a ModelBook
+  (orchestrator.model_book): one model per material and method, learnt from stored picks
+  (`ModelBook.from_store`, then `models.observe(rec)` after each stored trial: the service
+  does); `set_model(material, model[, method])` gives one by hand, and `PickRequest.model`
+  overrides both for one request.
 - `rec.picked_g` is the portion on the tray (tray after - before); `rec.held_g` the mass
   lifted by differential weighing (pile scale only); `rec.phase_s` the phase durations;
   `rec.to_dict()` is JSON-ready.

@@ -26,6 +26,7 @@ from typing import Any
 from snp_host.config import StationConfig
 from snp_host.interfaces import DeviceError, MassReading, NullTelemetry, Pose, Scale, Telemetry
 from snp_host.orchestrator.devices import BoardFaults, Devices, Diagnostics
+from snp_host.orchestrator.model_book import ModelBook
 from snp_host.orchestrator.planning import NoPickError, fixed_point_plan, planner_plan
 from snp_host.orchestrator.records import (
     Action,
@@ -82,12 +83,20 @@ class PickCycle:
     """Runs picks on one station. One trial at a time; `stop()` may be called from any thread."""
 
     def __init__(self, devices: Devices, config: StationConfig, telemetry: Telemetry | None = None,
-                 *, models: dict[str, Any] | None = None, overlay_dir: str | Path | None = None,
+                 *, models: ModelBook | dict[str, Any] | None = None,
+                 overlay_dir: str | Path | None = None,
                  clock: Callable[[], float] = time.time) -> None:
         self.devices = devices
         self.config = config
         self.telemetry: Telemetry = telemetry or NullTelemetry()
-        self.models: dict[str, Any] = dict(models or {})  # material -> MassModel (for target_g)
+        # Models sizing target_g requests: a ModelBook (per material and method, learnt), or
+        # material -> model given by hand for every method.
+        if isinstance(models, ModelBook):
+            self.models = models
+        else:
+            self.models = ModelBook.for_config(config)
+            for material, model in (models or {}).items():
+                self.models.set(material, model)
         self.overlay_dir = Path(overlay_dir) if overlay_dir is not None else None
         self._clock = clock
         self._stop = threading.Event()
@@ -134,8 +143,9 @@ class PickCycle:
             if self.devices.pile_scale is not None:
                 self.devices.pile_scale.tare()
 
-    def set_model(self, material: str, model: Any) -> None:
-        self.models[material] = model
+    def set_model(self, material: str, model: Any, method: str | None = None) -> None:
+        """A model given by hand for the material's picks (one method, or every method)."""
+        self.models.set(material, model, method)
 
     # ---- the trial -----------------------------------------------------------------------
 
@@ -201,7 +211,9 @@ class PickCycle:
             model = self._model_for(req)
             if model is None:
                 raise TrialAborted(Status.INVALID_REQUEST,
-                                   f"no mass model for material {req.material!r}: give aperture_mm or fit one")
+                                   f"no mass model for material {req.material!r} with method "
+                                   f"{req.method.value}: {self.models.why_not(req.material, req.method.value)}"
+                                   " (or give aperture_mm)")
             first_g = req.target_g
             if req.method is Method.CLOSED_LOOP:
                 # The first pick asks for what one pick can give; top-ups deliver the rest.
@@ -216,7 +228,9 @@ class PickCycle:
         self._check_aperture(t.aperture_mm)
 
     def _model_for(self, req: PickRequest) -> Any:
-        return req.model if req.model is not None else self.models.get(req.material)
+        if req.model is not None:
+            return req.model
+        return self.models.get(req.material, req.method.value, req.protrusion_mm)
 
     def _invert(self, model: Any, target_g: float, protrusion_mm: float) -> float:
         try:

@@ -40,8 +40,10 @@ class CycleBackend:
         if self._pile_reset is not None:
             self._pile_reset()
         rec = self.cycle.run(PickRequest(method=cmd.method, material=cmd.material,
-                                         target_g=cmd.target_g, tags={"station": self.station}))
+                                         target_g=cmd.target_g, aperture_mm=cmd.aperture_mm,
+                                         tags={"station": self.station}))
         self.store.add_trial(rec)  # committed on return: only then is it announced
+        self.cycle.models.observe(rec)  # online update: the next target is sized with it
         return rec.to_dict()
 
     def tare(self) -> dict[str, Any]:
@@ -70,7 +72,8 @@ class CycleBackend:
         return {"station": self.station, "config": self.cycle.config.to_dict(),
                 "limits": {"target_g_min": lim.target_g_min, "target_g_max": lim.target_g_max,
                            "materials": list(lim.materials), "methods": list(lim.methods),
-                           "experiments": list(lim.experiments)}}
+                           "experiments": list(lim.experiments)},
+                "models": self.cycle.models.describe()}
 
     def limits(self) -> CommandLimits:
         return self._limits

@@ -342,14 +342,12 @@ class StationRuntime:
         counter = iter(range(self.opts.seed + 1, 2**31))
         return lambda: self.sim.reset_pile(next(counter))
 
-    def _models(self, cfg: Any) -> dict[str, Any]:
-        """Mass models fitted from the store's successful trials, per material, if any."""
-        from snp_host.model import FitError, fit_from_store
+    def _models(self, cfg: Any) -> Any:
+        """Mass models per material and method, fitted from the store's successful picks and
+        refitted as the station stores more (CycleBackend.pick)."""
+        from snp_host.orchestrator.model_book import ModelBook
 
-        models = {}
-        for mat in cfg.materials:
-            try:
-                models[mat] = fit_from_store(self.store, "isotonic", mat)
-            except (FitError, ValueError) as exc:
-                log.info("no mass model for %s yet: %s", mat, exc)
-        return models
+        book = ModelBook.from_store(self.store, cfg, "isotonic")
+        for key, what in book.describe().items():
+            log.info("mass model %s: %s", key, what)
+        return book

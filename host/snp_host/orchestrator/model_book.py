@@ -1,0 +1,132 @@
+"""The station's mass models: one per (material, pick method), learnt as picks are stored.
+
+    book = ModelBook.from_store(store, config)        # every stored pick at start-up
+    model = book.get("rocket", "snp")                 # None: no model (yet) for that pair
+    book.observe(record)                              # a newly stored trial refits its pair
+
+A GI pick and an SnP pick at the same aperture lift different masses (that is the paper's
+point), so each method targets with a model of its own picks only; a closed-loop portion
+is made of SnP picks and targets with the SnP model. A model learns only from successful
+open-loop picks at the material's configured protrusion length (an experiment's staples
+of other leg lengths are other materials to it). A model given by hand (`set`) wins over
+the learnt one: it was given on purpose.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Iterable
+from typing import Any
+
+from snp_host.model import FitError, Samples, fit_model
+from snp_host.model.base import MassModel
+
+# The method whose picks a request is sized by (closed-loop portions are SnP picks).
+MODEL_METHOD = {"closed_loop": "snp"}
+LEARNT_METHODS = ("fp", "gi", "snp")
+PROTRUSION_TOL_MM = 1e-6
+
+
+def model_method(method: str) -> str:
+    return MODEL_METHOD.get(method, method)
+
+
+class ModelBook:
+    def __init__(self, protrusion_mm: dict[str, float], kind: str = "isotonic") -> None:
+        """`protrusion_mm`: material -> the protrusion length its learnt models are for."""
+        self.kind = kind
+        self._protrusion = dict(protrusion_mm)
+        self._given: dict[tuple[str, str | None], Any] = {}
+        self._samples: dict[tuple[str, str], Samples] = {}
+        self._learnt: dict[tuple[str, str], MassModel] = {}
+        self._why: dict[tuple[str, str], str] = {}
+        self._lock = threading.Lock()  # picks observe on the service's worker thread
+
+    @staticmethod
+    def for_config(config: Any, kind: str = "isotonic") -> ModelBook:
+        return ModelBook({name: float(m.protrusion_mm) for name, m in config.materials.items()}, kind)
+
+    @staticmethod
+    def from_store(store: Any, config: Any, kind: str = "isotonic") -> ModelBook:
+        book = ModelBook.for_config(config, kind)
+        for mat in book._protrusion:
+            book.observe_all(store.trials(material=mat, status="ok"))
+        return book
+
+    # ---- lookup ---------------------------------------------------------------------------
+
+    def get(self, material: str, method: str = "snp", protrusion_mm: float | None = None) -> Any:
+        """The model sizing `method`'s picks of `material`, or None."""
+        m = model_method(method)
+        with self._lock:
+            for key in ((material, m), (material, None)):
+                if key in self._given:
+                    return self._given[key]
+            if protrusion_mm is not None and not self._at_protrusion(material, protrusion_mm):
+                return None  # learnt at another leg length: it does not apply
+            return self._learnt.get((material, m))
+
+    def why_not(self, material: str, method: str = "snp") -> str:
+        """Why get() has no model for this pair, for an operator's error message."""
+        key = (material, model_method(method))
+        with self._lock:
+            if key in self._why:
+                return self._why[key]
+        return f"no successful {key[1]} picks of {material} stored yet: make picks by aperture first"
+
+    def set(self, material: str, model: Any, method: str | None = None) -> None:
+        """A model given by hand, for one method or (None) every method of the material."""
+        with self._lock:
+            self._given[(material, None if method is None else model_method(method))] = model
+
+    def describe(self) -> dict[str, str]:
+        """'material/method' -> the model's description, or why there is none."""
+        with self._lock:
+            out = {f"{k[0]}/{k[1] or '*'}": f"given: {getattr(v, 'name', type(v).__name__)}"
+                   for k, v in self._given.items()}
+            for k in sorted(set(self._samples)):
+                model = self._learnt.get(k)
+                out[f"{k[0]}/{k[1]}"] = model.describe() if model is not None else self._why[k]
+        return out
+
+    # ---- learning -------------------------------------------------------------------------
+
+    def observe(self, record: Any) -> bool:
+        """Learn from one stored trial; True if a model was refitted."""
+        return self.observe_all([record]) > 0
+
+    def observe_all(self, records: Iterable[Any]) -> int:
+        """Learn from stored trials (refitting each touched pair once); the number refitted."""
+        touched: set[tuple[str, str]] = set()
+        with self._lock:
+            for r in records:
+                key = self._sample_key(r)
+                if key is None:
+                    continue
+                old = self._samples.get(key, Samples.of([], []))
+                self._samples[key] = old.plus(float(r.aperture_mm), float(r.picked_g),
+                                              float(r.protrusion_mm))
+                touched.add(key)
+            for key in touched:
+                self._refit(key)
+        return len(touched)
+
+    def _sample_key(self, r: Any) -> tuple[str, str] | None:
+        method = r.method.value
+        if (r.status.value != "ok" or method not in LEARNT_METHODS or r.picked_g is None
+                or r.aperture_mm is None or r.material not in self._protrusion
+                or not self._at_protrusion(r.material, float(r.protrusion_mm))):
+            return None
+        return r.material, method
+
+    def _at_protrusion(self, material: str, protrusion_mm: float) -> bool:
+        want = self._protrusion.get(material)
+        return want is not None and abs(protrusion_mm - want) <= PROTRUSION_TOL_MM
+
+    def _refit(self, key: tuple[str, str]) -> None:
+        try:
+            self._learnt[key] = fit_model(self.kind, self._samples[key])
+            self._why.pop(key, None)
+        except FitError as exc:
+            self._learnt.pop(key, None)
+            self._why[key] = f"{self.kind} model of {key[1]} picks of {key[0]} not fitted: {exc}"
