@@ -44,7 +44,9 @@ class TimedStation:
                 break
         rec = {"trial_id": uuid.uuid4().hex, "status": status, "error": error,
                "method": cmd.method, "material": cmd.material, "target_g": cmd.target_g,
-               "picked_g": cmd.target_g * 1.05 if status == "ok" else None,
+               "aperture_mm": cmd.aperture_mm,
+               "picked_g": None if status != "ok" else (
+                   cmd.target_g * 1.05 if cmd.target_g is not None else 0.1 * cmd.aperture_mm),
                "started_at": t0, "wall_s": time.time() - t0, "station": self.station}
         with self._lock:
             self._db.execute("INSERT INTO trials VALUES (?, ?, ?)",

@@ -55,16 +55,37 @@ _json = st.recursive(st.none() | st.booleans() | st.floats(allow_nan=True) | st.
 
 
 @settings(deadline=None)
-@given(st.dictionaries(st.sampled_from(["target_g", "method", "material", "x"]), _json,
-                       max_size=4))
+@given(st.dictionaries(st.sampled_from(["target_g", "aperture_mm", "method", "material", "x"]),
+                       _json | st.floats(0, 80) | st.sampled_from(["closed_loop", "snp"]), max_size=5))
 def test_pick_validation_is_total_and_only_passes_in_range_known_values(args):
     from snp_host.service.commands import CommandLimits, CommandRefused, validate_pick
 
-    limits = CommandLimits(0.5, 60.0, ("staples",), ("snp", "gi"), (), "staples")
+    limits = CommandLimits(0.5, 60.0, ("staples",), ("snp", "gi", "closed_loop"), (), "staples",
+                           aperture_min_mm=10.0, aperture_max_mm=71.12)
     try:
         cmd = validate_pick(args, limits)
     except CommandRefused as exc:
         assert exc.code in ("bad_request", "out_of_range", "unknown_method", "unknown_material")
         return
-    assert 0.5 <= cmd.target_g <= 60.0 and cmd.method in ("snp", "gi")
-    assert cmd.material == "staples"
+    # exactly one of a target mass and an aperture, each inside the station's limits
+    assert (cmd.target_g is None) != (cmd.aperture_mm is None)
+    if cmd.target_g is not None:
+        assert 0.5 <= cmd.target_g <= 60.0 and "aperture_mm" not in args
+    else:
+        assert 10.0 <= cmd.aperture_mm <= 71.12 and cmd.method != "closed_loop"
+    assert cmd.method in ("snp", "gi", "closed_loop") and cmd.material == "staples"
+
+
+def test_a_pick_by_aperture_is_checked_like_a_target():
+    from snp_host.service.commands import CommandLimits, CommandRefused, validate_pick
+
+    limits = CommandLimits(0.5, 60.0, ("staples",), ("snp", "closed_loop"), (), "staples",
+                           aperture_min_mm=10.0, aperture_max_mm=71.12)
+    assert validate_pick({"aperture_mm": 40}, limits).aperture_mm == 40.0
+    for args, code in [({}, "bad_request"), ({"target_g": 5, "aperture_mm": 40}, "bad_request"),
+                       ({"aperture_mm": 80}, "out_of_range"), ({"aperture_mm": -1}, "out_of_range"),
+                       ({"aperture_mm": "40"}, "bad_request"),
+                       ({"aperture_mm": 40, "method": "closed_loop"}, "bad_request")]:
+        with pytest.raises(CommandRefused) as exc:
+            validate_pick(args, limits)
+        assert exc.value.code == code, args

@@ -62,9 +62,16 @@ def call(session: zenoh.Session, station: str, command: str,
                          "running, or this identity may not query cmd/**", time.perf_counter() - t0)
 
 
-def pick(session: zenoh.Session, station: str, target_g: float, method: str = "snp",
-         material: str | None = None, timeout_s: float = 300.0) -> CommandResult:
-    args: dict[str, Any] = {"target_g": target_g, "method": method}
+def pick(session: zenoh.Session, station: str, target_g: float | None, method: str = "snp",
+         material: str | None = None, timeout_s: float = 300.0, *,
+         aperture_mm: float | None = None) -> CommandResult:
+    """A pick of target_g grams, or (target_g None) one at aperture_mm, e.g. to train the
+    station's mass model (it refits as each pick is stored)."""
+    args: dict[str, Any] = {"method": method}
+    if target_g is not None:
+        args["target_g"] = target_g
+    if aperture_mm is not None:
+        args["aperture_mm"] = aperture_mm
     if material is not None:
         args["material"] = material
     return call(session, station, "pick", args, timeout_s)

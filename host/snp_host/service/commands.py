@@ -24,7 +24,7 @@ log = logging.getLogger(__name__)
 
 ERROR_CODES = {
     "bad_request": "arguments missing, malformed, of the wrong type or unknown",
-    "out_of_range": "target mass outside the station's limits",
+    "out_of_range": "target mass or aperture outside the station's limits",
     "unknown_material": "material not in the station config",
     "unknown_method": "pick method not known to the station",
     "unknown_experiment": "experiment name not known to the station",
@@ -45,21 +45,30 @@ class CommandLimits:
     experiments: tuple[str, ...] = ()
     default_material: str | None = None
     default_method: str = "snp"
+    aperture_min_mm: float = 10.0
+    aperture_max_mm: float = 71.12
 
     @staticmethod
     def from_config(cfg: Any, methods: tuple[str, ...], experiments: tuple[str, ...] = ()
                     ) -> CommandLimits:
-        """From a `snp_host.config.StationConfig` (limits.target_mass_*_g, materials)."""
+        """From a `snp_host.config.StationConfig` (limits.target_mass_*_g, limits.aperture_*_mm,
+        materials)."""
         mats = tuple(cfg.materials)
-        return CommandLimits(float(cfg.limits.target_mass_min_g), float(cfg.limits.target_mass_max_g),
-                             mats, methods, experiments, mats[0] if mats else None)
+        lim = cfg.limits
+        return CommandLimits(float(lim.target_mass_min_g), float(lim.target_mass_max_g),
+                             mats, methods, experiments, mats[0] if mats else None,
+                             aperture_min_mm=float(lim.aperture_min_mm),
+                             aperture_max_mm=float(lim.aperture_max_mm))
 
 
 @dataclass(frozen=True)
 class PickCommand:
-    target_g: float
+    """A target mass, or (a calibration pick) an aperture: exactly one of the two."""
+
+    target_g: float | None
     method: str
     material: str
+    aperture_mm: float | None = None
 
 
 @dataclass(frozen=True)
@@ -110,24 +119,34 @@ class StationBackend(Protocol):
 
 
 def validate_pick(args: dict[str, Any], limits: CommandLimits) -> PickCommand:
-    unknown = set(args) - {"target_g", "method", "material"}
+    unknown = set(args) - {"target_g", "aperture_mm", "method", "material"}
     if unknown:
         raise CommandRefused("bad_request", f"unknown pick argument(s): {', '.join(sorted(unknown))}")
-    if "target_g" not in args:
-        raise CommandRefused("bad_request", "pick needs target_g (grams)")
-    target = _number(args["target_g"], "target_g")
-    if not limits.target_g_min <= target <= limits.target_g_max:
-        raise CommandRefused("out_of_range", f"target_g {target:g} g outside the station's "
-                             f"{limits.target_g_min:g}..{limits.target_g_max:g} g")
+    if ("target_g" in args) == ("aperture_mm" in args):
+        raise CommandRefused("bad_request", "pick needs exactly one of target_g (grams) and "
+                             "aperture_mm (a pick at that aperture, e.g. to train the mass model)")
+    target = aperture = None
+    if "target_g" in args:
+        target = _number(args["target_g"], "target_g")
+        if not limits.target_g_min <= target <= limits.target_g_max:
+            raise CommandRefused("out_of_range", f"target_g {target:g} g outside the station's "
+                                 f"{limits.target_g_min:g}..{limits.target_g_max:g} g")
+    else:
+        aperture = _number(args["aperture_mm"], "aperture_mm")
+        if not limits.aperture_min_mm <= aperture <= limits.aperture_max_mm:
+            raise CommandRefused("out_of_range", f"aperture_mm {aperture:g} mm outside the station's "
+                                 f"{limits.aperture_min_mm:g}..{limits.aperture_max_mm:g} mm")
     method = args.get("method", limits.default_method)
     if not isinstance(method, str) or method not in limits.methods:
         raise CommandRefused("unknown_method",
                              f"method {method!r} unknown; known: {', '.join(limits.methods)}")
+    if aperture is not None and method == "closed_loop":
+        raise CommandRefused("bad_request", "closed_loop picks a target mass: give target_g")
     material = args.get("material", limits.default_material)
     if not isinstance(material, str) or material not in limits.materials:
         raise CommandRefused("unknown_material", f"material {material!r} unknown; known: "
                              f"{', '.join(limits.materials) or 'none'}")
-    return PickCommand(target, method, material)
+    return PickCommand(target, method, material, aperture)
 
 
 def validate_experiment(args: dict[str, Any], limits: CommandLimits) -> tuple[str, dict[str, Any]]:
