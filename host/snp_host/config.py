@@ -128,6 +128,9 @@ class Limits:
     # A pick that overshot caps the portion's later picks this much narrower (0 = off; off by
     # default: s12-closed-loop-v2-nocap measured no gain from 10 mm, docs/results.md).
     closed_loop_repick_shrink_mm: float = _f(0.0, lo=0.0, hi=200.0)
+    # The closed loop's first pick when no mass model sizes it (a new material); its later
+    # picks are then sized from the portion's own picks (mass held per mm of aperture).
+    closed_loop_start_aperture_mm: float = _f(40.0, lo=0.0, hi=200.0, lo_open=True)
 
 
 @dataclass(frozen=True)

@@ -302,3 +302,35 @@ def test_a_bug_mid_trial_is_a_stored_internal_error_with_the_station_safe(cfg, m
     assert "internal error" in caplog.text and "Traceback" in caplog.text
     monkeypatch.setattr(devices.gripper, "move_to", real_close)
     assert cycle.run(PickRequest(method="gi", material="staples", aperture_mm=40)).status is Status.OK
+
+
+def test_closed_loop_without_a_model_starts_at_the_configured_aperture_and_sizes_from_its_picks(cfg):
+    devices, ledger = bench_devices()
+    rec = PickCycle(devices, cfg).run(PickRequest(method=Method.CLOSED_LOOP, material="staples",
+                                                  target_g=14.0))
+    assert rec.status is Status.OK, rec.error
+    assert rec.aperture_source.startswith("closed_loop_start (no mass model")
+    picks = [a for a in rec.actions if a.kind == "pick"]
+    assert picks[0].aperture_mm == cfg.limits.closed_loop_start_aperture_mm
+    # 9.6 g held at 40 mm: 0.24 g/mm, so the 4.4 g left is asked of an 18.3 mm pick.
+    assert picks[1].aperture_mm == pytest.approx(4.4 / (picks[0].held_g / 40.0), rel=1e-6)
+    assert rec.picked_g == pytest.approx(14.0, abs=cfg.limits.closed_loop_tolerance_g)
+    assert rec.picked_g == pytest.approx(ledger.tray_g)
+
+
+def test_unmodelled_top_ups_widen_after_a_pick_that_held_nothing(cfg):
+    from snp_host.orchestrator.closed_loop import _own_picks_aperture
+    from snp_host.orchestrator.cycle import _Trial
+    from snp_host.orchestrator.records import Action
+
+    devices, _ = bench_devices()
+    cycle = PickCycle(devices, cfg)
+    t = _Trial(req=PickRequest(method=Method.CLOSED_LOOP, material="staples", target_g=5.0),
+               trial_id="x", started_at=0.0)
+    assert _own_picks_aperture(cycle, t, 5.0) == cfg.limits.closed_loop_start_aperture_mm
+    t.actions.append(Action("pick", 20.0, 0.0))
+    assert _own_picks_aperture(cycle, t, 5.0) == 40.0
+    t.actions.append(Action("pick", 40.0, 4.0))          # 4 g over 60 mm of picks
+    assert _own_picks_aperture(cycle, t, 1.0) == pytest.approx(15.0)
+    assert _own_picks_aperture(cycle, t, 100.0) == cfg.limits.aperture_max_mm
+    assert _own_picks_aperture(cycle, t, 0.01) == cfg.limits.aperture_min_mm

@@ -131,6 +131,21 @@ def test_untargetable_training_is_reported_not_crashed(tmp_path, cfg):
     assert res.n_trials == res.n_ok == 16 * 2  # the training phase only
 
 
+def test_a_closed_loop_whose_training_cannot_be_fitted_runs_without_a_model(tmp_path, cfg):
+    res = run_experiment("closed-loop", tmp_path / "t.db", tmp_path, trials=2, config=cfg,
+                         factory="bench:make_flat_bench_station",
+                         protocol_kwargs={"targets": (6.0,), "train_apertures": (20.0, 40.0)})
+    assert "not fitted" in res.tables_md.read_text()
+    recs = TrialStore(tmp_path / "t.db").trials(experiment_id=res.experiment_id)
+    tested = [r for r in recs if r.target_g is not None]
+    # No open-loop row can target; the closed loop weighs its way there unmodelled.
+    assert [r.method.value for r in tested] == ["closed_loop"] * 2
+    assert all(r.status.value == "ok" and r.aperture_source.startswith("closed_loop_start")
+               for r in tested)
+    assert all(r.actions[0].aperture_mm == cfg.limits.closed_loop_start_aperture_mm for r in tested)
+    assert "CLOSED_LOOP PE" in res.tables_md.read_text()
+
+
 def test_targets_stay_inside_the_common_coverage_on_tenth_gram_steps():
     from snp_host.orchestrator.experiments.protocols import _targets_in
 

@@ -5,7 +5,9 @@ known before the drop. Over target + tolerance: lower over the container, open t
 a little wider than the grasp (material between them falls back), close, lift, re-weigh;
 if an opening changed nothing, shake instead. Under target - tolerance after the drop:
 a further (top-up) pick for the remainder, its aperture from the mass model, weighed
-against the pile as it is just before that pick. Every pick,
+against the pile as it is just before that pick. With no model for the material (a new one:
+the loop needs none to weigh), the first pick is at limits.closed_loop_start_aperture_mm and
+each top-up is sized from the portion's own picks. Every pick,
 return and shake counts as one action, bounded by limits.closed_loop_max_actions.
 
 The last action is a return only if the held mass is over twice the remainder: otherwise
@@ -31,13 +33,28 @@ RETURN_CLEARANCE_MM = 30.0  # plate tips above the pile's top while returning ma
 def _top_up_aperture(cycle: PickCycle, t: _Trial, model: Any, remaining_g: float) -> float:
     lim = cycle.config.limits
     if model is None:
-        assert t.aperture_mm is not None
-        return t.aperture_mm
+        return _own_picks_aperture(cycle, t, remaining_g)
     try:
         w = float(model.invert(remaining_g, protrusion_mm=t.protrusion_mm))
     except ValueError as exc:  # OutOfCoverage: below the model's range -> the smallest pick
         lo = getattr(exc, "lo_g", None)
         w = lim.aperture_min_mm if lo is None or remaining_g < lo else lim.aperture_max_mm
+    return min(max(w, lim.aperture_min_mm), lim.aperture_max_mm)
+
+
+def _own_picks_aperture(cycle: PickCycle, t: _Trial, remaining_g: float) -> float:
+    """With no model: the aperture this portion's picks so far say holds remaining_g (their
+    mass held per mm of aperture, through the origin: a closed gap holds nothing). Picks that
+    held nothing measurable say only that the gap was too narrow: the next one is twice as wide."""
+    lim = cycle.config.limits
+    picks = [a for a in t.actions if a.kind == "pick" and a.held_g is not None]
+    held_g = sum(float(a.held_g) for a in picks)
+    if not picks:
+        w = lim.closed_loop_start_aperture_mm
+    elif held_g <= 2.0 * cycle.config.scale.settle_std_g:
+        w = 2.0 * picks[-1].aperture_mm
+    else:
+        w = remaining_g * sum(a.aperture_mm for a in picks) / held_g
     return min(max(w, lim.aperture_min_mm), lim.aperture_max_mm)
 
 

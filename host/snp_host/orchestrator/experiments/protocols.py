@@ -196,7 +196,9 @@ def closed_loop(trials: int, seed: int, material: str = "staples", train_trials:
     """Open-loop GI and SnP against closed-loop SnP at the same targets.
 
     `train_apertures`: where the training picks are made (the paper trains real herbs at
-    20, 30, 40 mm, ten picks each)."""
+    20, 30, 40 mm, ten picks each). A method whose training picks cannot be fitted (mass not
+    growing with aperture) has no open-loop row; the closed loop then runs without a model
+    (limits.closed_loop_start_aperture_mm, then sized from each portion's own picks)."""
     nt = train_trials or trials
     aps = tuple(float(w) for w in train_apertures)
     if len(set(aps)) < 2:
@@ -207,14 +209,16 @@ def closed_loop(trials: int, seed: int, material: str = "staples", train_trials:
 
     def test_phase(models: dict[str, Any]) -> Phase:
         rows = []
-        snp = _need(models, f"{material}/snp")  # the closed loop starts from the SnP model
-        meths = (["gi"] if f"{material}/gi" in models else []) + ["snp", "closed_loop"]
-        fitted = [models[f"{material}/gi"]] if "gi" in meths else []
+        open_loop = [m for m in ("gi", "snp") if f"{material}/{m}" in models]
+        if not open_loop and not targets:
+            raise ValueError("no training fit could be inverted: no targets (see the fits table)")
+        snp_key = f"{material}/snp" if "snp" in open_loop else None  # None: the loop runs unmodelled
         # Explicit targets may lie beyond one pick's reach: the open-loop methods then refuse
         # them (target_out_of_range, stored) and only the closed loop's top-ups can deliver.
-        for tg in (list(targets) if targets else _targets_from([*fitted, snp], fractions)):
-            for meth in meths:
-                key = f"{material}/{'gi' if meth == 'gi' else 'snp'}"
+        fitted = [models[f"{material}/{m}"] for m in open_loop]
+        for tg in (list(targets) if targets else _targets_from(fitted, fractions)):
+            for meth in [*open_loop, "closed_loop"]:
+                key = f"{material}/{meth}" if meth != "closed_loop" else snp_key
                 rows.append(dict(cell=f"cl/m_t={tg:g}/{meth}", material=material, method=meth,
                                  target_g=tg, model_key=key, labels={"m_t": tg}))
         return Phase("targets", _cells(seed, rows, trials))
