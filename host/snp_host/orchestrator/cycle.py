@@ -208,31 +208,35 @@ class PickCycle:
             if model is not None and req.target_g is not None:
                 self._predict(t, model, t.aperture_mm)
         elif req.target_g is not None:
-            model = self._model_for(req)
-            if model is None and req.method is Method.CLOSED_LOOP:
-                # Weighing while held needs no model: start at a configured aperture and size
-                # the rest from this portion's own picks (closed_loop._top_up_aperture).
-                t.aperture_mm = cfg.limits.closed_loop_start_aperture_mm
-                t.aperture_source = "closed_loop_start (no mass model: " + \
-                    self.models.why_not(req.material, req.method.value) + ")"
-            elif model is None:
-                raise TrialAborted(Status.INVALID_REQUEST,
-                                   f"no mass model for material {req.material!r} with method "
-                                   f"{req.method.value}: {self.models.why_not(req.material, req.method.value)}"
-                                   " (or give aperture_mm)")
-            else:
-                first_g = req.target_g
-                if req.method is Method.CLOSED_LOOP:
-                    # The first pick asks for what one pick can give; top-ups deliver the rest.
-                    lo, hi = model.coverage_g(t.protrusion_mm)
-                    first_g = min(max(req.target_g, lo), hi)
-                t.aperture_mm = self._invert(model, first_g, t.protrusion_mm)
-                t.aperture_source = f"model:{model.name}" + ("" if first_g == req.target_g else
-                                                              f" (first pick {first_g:.2f} g)")
-                self._predict(t, model, t.aperture_mm)
+            self._size_target(t)
         else:
             raise TrialAborted(Status.INVALID_REQUEST, "give aperture_mm or target_g")
         self._check_aperture(t.aperture_mm)
+
+    def _size_target(self, t: _Trial) -> None:
+        """The aperture for t.req.target_g, from the mass model sizing the request's picks."""
+        req = t.req
+        assert req.target_g is not None
+        model = self._model_for(req)
+        if model is None:
+            why = self.models.why_not(req.material, req.method.value)
+            if req.method is not Method.CLOSED_LOOP:
+                raise TrialAborted(Status.INVALID_REQUEST, f"no mass model for material {req.material!r} "
+                                   f"with method {req.method.value}: {why} (or give aperture_mm)")
+            # Weighing while held needs no model: start at a configured aperture and size
+            # the rest from this portion's own picks (closed_loop._top_up_aperture).
+            t.aperture_mm = self.config.limits.closed_loop_start_aperture_mm
+            t.aperture_source = f"closed_loop_start (no mass model: {why})"
+            return
+        first_g = req.target_g
+        if req.method is Method.CLOSED_LOOP:
+            # The first pick asks for what one pick can give; top-ups deliver the rest.
+            lo, hi = model.coverage_g(t.protrusion_mm)
+            first_g = min(max(req.target_g, lo), hi)
+        t.aperture_mm = self._invert(model, first_g, t.protrusion_mm)
+        t.aperture_source = f"model:{model.name}" + ("" if first_g == req.target_g else
+                                                      f" (first pick {first_g:.2f} g)")
+        self._predict(t, model, t.aperture_mm)
 
     def _model_for(self, req: PickRequest) -> Any:
         if req.model is not None:
