@@ -70,6 +70,12 @@ def test_cli_station_pick_monitor_and_clean_exit(tmp_path):
                                   "--connect", ep), capture_output=True, text=True, timeout=30)
         assert out.returncode == 1
         assert json.loads(out.stdout)["error"]["code"] == "out_of_range"
+        out = subprocess.run(_snp("pick", "--station", "cli1", "--aperture-mm", "90", "--json",
+                                  "--connect", ep), capture_output=True, text=True, timeout=30)
+        assert out.returncode == 1 and "aperture_mm 90" in json.loads(out.stdout)["error"]["message"]
+        out = subprocess.run(_snp("pick", "--station", "cli1", "--aperture-mm", "40", "--target-g", "5",
+                                  "--connect", ep), capture_output=True, text=True, timeout=30)
+        assert out.returncode == 2 and "not allowed with argument" in out.stderr
         out = subprocess.run(_snp("pick", "--station", "nosuch", "--target-g", "5", "--timeout-s",
                                   "1", "--connect", ep), capture_output=True, text=True, timeout=30)
         assert out.returncode == 2 and out.stderr.startswith("snp: error: nosuch: no_reply")
