@@ -18,6 +18,8 @@ import threading
 from collections.abc import Iterable
 from typing import Any
 
+import numpy as np
+
 from snp_host.model import FitError, Samples, fit_model
 from snp_host.model.base import MassModel
 
@@ -97,19 +99,21 @@ class ModelBook:
 
     def observe_all(self, records: Iterable[Any]) -> int:
         """Learn from stored trials (refitting each touched pair once); the number refitted."""
-        touched: set[tuple[str, str]] = set()
+        new: dict[tuple[str, str], list[tuple[float, float, float]]] = {}
         with self._lock:
             for r in records:
                 key = self._sample_key(r)
-                if key is None:
-                    continue
+                if key is not None:
+                    new.setdefault(key, []).append(
+                        (float(r.aperture_mm), float(r.picked_g), float(r.protrusion_mm)))
+            for key, rows in new.items():
                 old = self._samples.get(key, Samples.of([], []))
-                self._samples[key] = old.plus(float(r.aperture_mm), float(r.picked_g),
-                                              float(r.protrusion_mm))
-                touched.add(key)
-            for key in touched:
+                w, m, lp = zip(*rows, strict=True)
+                self._samples[key] = Samples.of(np.concatenate([old.aperture_mm, w]),
+                                                np.concatenate([old.mass_g, m]),
+                                                np.concatenate([old.protrusion_mm, lp]))
                 self._refit(key)
-        return len(touched)
+        return len(new)
 
     def _sample_key(self, r: Any) -> tuple[str, str] | None:
         method = r.method.value
