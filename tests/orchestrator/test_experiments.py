@@ -146,6 +146,19 @@ def test_a_closed_loop_whose_training_cannot_be_fitted_runs_without_a_model(tmp_
     assert "CLOSED_LOOP PE" in res.tables_md.read_text()
 
 
+def test_a_closed_loop_with_no_common_target_says_so():
+    from snp_host.model import Samples, fit_model
+    from snp_host.orchestrator.experiments.protocols import closed_loop
+
+    proto = closed_loop(2, 1, material="rocket", train_apertures=(20, 40))
+    phases = proto.iter_phases({
+        "rocket/gi": fit_model("linear", Samples.of([20, 30, 40], [1.18, 1.46, 1.74])),
+        "rocket/snp": fit_model("linear", Samples.of([20, 30, 40], [1.75, 2.30, 2.86]))})
+    next(phases)
+    with pytest.raises(ValueError, match=r"coverage \(gi: 1.18-1.74 g; snp: 1.75-2.86 g\)"):
+        next(phases)
+
+
 def test_targets_stay_inside_the_common_coverage_on_tenth_gram_steps():
     from snp_host.orchestrator.experiments.protocols import _targets_in
 

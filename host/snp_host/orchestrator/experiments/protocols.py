@@ -216,7 +216,12 @@ def closed_loop(trials: int, seed: int, material: str = "staples", train_trials:
         # Explicit targets may lie beyond one pick's reach: the open-loop methods then refuse
         # them (target_out_of_range, stored) and only the closed loop's top-ups can deliver.
         fitted = [models[f"{material}/{m}"] for m in open_loop]
-        for tg in (list(targets) if targets else _targets_from(fitted, fractions)):
+        tgs = list(targets) if targets else _targets_from(fitted, fractions)
+        if not tgs:  # e.g. GI's line covers 1.18-1.74 g and SnP's 1.75-2.86 g
+            raise ValueError("no 0.1 g target lies inside every fitted model's coverage ("
+                             + "; ".join(f"{m}: {f.coverage_g()[0]:.2f}-{f.coverage_g()[1]:.2f} g"
+                                         for m, f in zip(open_loop, fitted, strict=True)) + ")")
+        for tg in tgs:
             for meth in [*open_loop, "closed_loop"]:
                 key = f"{material}/{meth}" if meth != "closed_loop" else snp_key
                 rows.append(dict(cell=f"cl/m_t={tg:g}/{meth}", material=material, method=meth,
