@@ -91,6 +91,21 @@ def test_from_store_learns_what_was_stored_before_a_restart(tmp_path, book, cfg)
     assert again.get("staples", "fp") is None
 
 
+def test_an_experiments_trials_are_not_the_stations_picks(tmp_path, book, cfg):
+    # An experiment's trials ran on its own simulated stations: a station restarted on the
+    # same store must not be sized by them (online, the service never observes them).
+    station = [_rec("snp", w, 0.05 * w) for w in (20, 40, 60)]
+    with TrialStore(tmp_path / "t.db") as store:
+        eid = store.create_experiment("h3", {}, 0, 3)
+        sim = [dataclasses.replace(_rec("snp", w, 0.1 * w), trial_id=f"exp-{w}", experiment_id=eid)
+               for w in (20, 40, 60)]
+        assert not book.observe(sim[0])
+        for r in station + sim:
+            store.add_trial(r)
+        again = ModelBook.from_store(store, cfg)
+    assert again.get("staples", "snp").invert(2.0) == pytest.approx(40.0)
+
+
 def test_a_cycle_without_a_model_refuses_the_target_and_names_the_method(cfg):
     devices, _ = bench_devices()
     rec = PickCycle(devices, cfg).run(PickRequest(material="staples", method="gi", target_g=2.0))

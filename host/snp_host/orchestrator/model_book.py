@@ -8,8 +8,11 @@ A GI pick and an SnP pick at the same aperture lift different masses (that is th
 point), so each method targets with a model of its own picks only; a closed-loop portion
 is made of SnP picks and targets with the SnP model. A model learns only from successful
 open-loop picks at the material's configured protrusion length (an experiment's staples
-of other leg lengths are other materials to it). A model given by hand (`set`) wins over
-the learnt one: it was given on purpose.
+of other leg lengths are other materials to it), made by the station itself: trials of an
+experiment ran on the experiment's own simulated stations (cmd/experiment, `snp
+experiment`), so they are left out at start-up as they are online, where a real station
+would otherwise be sized by simulated picks after a restart. A model given by hand (`set`)
+wins over the learnt one: it was given on purpose.
 """
 
 from __future__ import annotations
@@ -118,6 +121,7 @@ class ModelBook:
     def _sample_key(self, r: Any) -> tuple[str, str] | None:
         method = r.method.value
         if (r.status.value != "ok" or method not in LEARNT_METHODS or r.picked_g is None
+                or r.experiment_id is not None
                 or r.aperture_mm is None or r.material not in self._protrusion
                 or not self._at_protrusion(r.material, float(r.protrusion_mm))):
             return None
