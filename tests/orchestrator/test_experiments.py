@@ -59,6 +59,23 @@ def test_rerun_resumes_and_runs_nothing_twice(tmp_path, cfg):
     assert first.n_run_now == 4 and again.n_run_now == 0 and again.n_trials == 4
 
 
+def test_another_station_config_starts_a_new_experiment_and_says_so(tmp_path, cfg, caplog):
+    import dataclasses
+
+    kw = dict(trials=1, factory=BENCH, protocol_kwargs={"lengths": (8.0,)})
+    first = run_experiment("h2", tmp_path / "t.db", tmp_path, config=cfg, **kw)
+    other = dataclasses.replace(cfg, vibrator=dataclasses.replace(cfg.vibrator, duty=cfg.vibrator.duty / 2))
+    with caplog.at_level("WARNING"):
+        second = run_experiment("h2", tmp_path / "t.db", tmp_path, config=other, **kw)
+    assert second.experiment_id != first.experiment_id and second.n_run_now == 2
+    assert f"experiment {first.experiment_id} has this protocol and seed" in caplog.text
+    caplog.clear()
+    with caplog.at_level("WARNING"):  # the same config again resumes, with nothing to say
+        again = run_experiment("h2", tmp_path / "t.db", tmp_path, config=other, **kw)
+    assert again.experiment_id == second.experiment_id and again.n_run_now == 0
+    assert "has this protocol" not in caplog.text
+
+
 def test_more_trials_extend_the_stored_run_and_fewer_report_only_those(tmp_path, cfg):
     kw = dict(config=cfg, factory=BENCH, protocol_kwargs={"lengths": (8.0,)})
     first = run_experiment("h2", tmp_path / "t.db", tmp_path, trials=2, **kw)

@@ -4,7 +4,8 @@ Resumption: the experiment is identified in the store by (name, protocol paramet
 the repetitions per cell, config, factory, seed). Running it again skips every trial index
 already stored, so a run killed at any moment continues where it stopped, and a run asked
 again with more trials per cell adds only the new repetitions; the tables and fits are
-built from the store's trials of the requested repetitions.
+built from the store's trials of the requested repetitions. Under another config (hash) a new
+experiment starts, with a warning naming the stored one.
 Parallelism: `jobs` > 1 runs trials in worker processes started with the spawn method
 (pybullet and threads do not survive fork); the parent is the only store writer.
 """
@@ -13,6 +14,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -33,7 +35,9 @@ from snp_host.orchestrator.experiments.worker import (
 )
 from snp_host.orchestrator.records import TrialRecord
 from snp_host.store import TrialStore
+from snp_host.store.trials import canonical_json
 
+log = logging.getLogger(__name__)
 
 class ExperimentStopped(Exception):
     pass
@@ -58,6 +62,26 @@ def _config_hash(cfg: StationConfig) -> str:
     d = cfg.to_dict()
     d.pop("source", None)
     return hashlib.sha1(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:12]
+
+
+def _find_or_create(st: TrialStore, name: str, params: dict[str, Any], seed: int) -> str:
+    """The experiment to resume, or a new one. A run of the same protocol and seed under
+    another station config is not resumed (its trials were made on other physics or limits),
+    but the operator is told, since a setting added by a newer version changes the config's
+    hash too and the same command then starts from scratch."""
+    eid = st.find_experiment(name, params, seed)
+    if eid is not None:
+        return eid
+    same = canonical_json({k: v for k, v in params.items() if k != "config"})
+    for e in reversed(st.experiments()):
+        if (e.name == name and e.seed == seed
+                and canonical_json({k: v for k, v in e.params.items() if k != "config"}) == same):
+            log.warning("experiment %s has this protocol and seed but station config %s (now %s): "
+                        "not resumed, a new experiment starts; run the version and config it was "
+                        "made with to resume it or regenerate its report",
+                        e.experiment_id, e.params.get("config"), params.get("config"))
+            break
+    return st.create_experiment(name, params, seed, 0)
 
 
 def _fit_all(proto: Protocol, store: TrialStore, eid: str,
@@ -139,7 +163,7 @@ def run_experiment(name: str, store: TrialStore | str | Path, out_dir: str | Pat
     out.mkdir(parents=True, exist_ok=True)
     proto = EXPERIMENTS[name](trials, seed, **(protocol_kwargs or {}))
     params = {**proto.identity(), "config": _config_hash(cfg), "factory": factory}
-    eid = st.find_experiment(name, params, seed) or st.create_experiment(name, params, seed, 0)
+    eid = _find_or_create(st, name, params, seed)
     if on_experiment_id is not None:
         on_experiment_id(eid)
     st.set_experiment_status(eid, "running")
