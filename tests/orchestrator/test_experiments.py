@@ -176,6 +176,24 @@ def test_a_closed_loop_with_no_common_target_says_so():
         next(phases)
 
 
+def test_closed_loop_targets_can_come_from_the_snp_line_alone():
+    from snp_host.model import Samples, fit_model
+    from snp_host.orchestrator.experiments.protocols import closed_loop
+
+    fits = {"rocket/gi": fit_model("linear", Samples.of([20, 30, 40], [1.18, 1.46, 1.74])),
+            "rocket/snp": fit_model("linear", Samples.of([20, 30, 40], [1.75, 2.30, 2.86]))}
+    proto = closed_loop(2, 6, material="rocket", train_apertures=(20, 30, 40), targets_from="snp")
+    phases = proto.iter_phases(fits)
+    next(phases)
+    test = next(phases).specs
+    # s18's hand-made rule: 0.3 and 0.7 of SnP's 1.75-2.86 g on 0.1 g steps; GI still asked
+    assert sorted({s.target_g for s in test}) == [2.1, 2.5]
+    assert {s.method for s in test} == {"gi", "snp", "closed_loop"} and len(test) == 2 * 3 * 2
+    assert proto.identity()["targets_from"] == "snp" and "targets_from" not in closed_loop(2, 6).identity()
+    with pytest.raises(ValueError, match="targets_from"):
+        closed_loop(2, 6, targets_from="gi")
+
+
 def test_targets_stay_inside_the_common_coverage_on_tenth_gram_steps():
     from snp_host.orchestrator.experiments.protocols import _targets_in
 

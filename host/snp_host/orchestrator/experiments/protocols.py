@@ -192,14 +192,20 @@ def h3(trials: int, seed: int, train_trials: int | None = None,
 def closed_loop(trials: int, seed: int, material: str = "staples", train_trials: int | None = None,
                 fractions: tuple[float, ...] = (0.3, 0.7),
                 targets: tuple[float, ...] | None = None,
-                train_apertures: tuple[float, ...] = APERTURES_MM) -> Protocol:
+                train_apertures: tuple[float, ...] = APERTURES_MM,
+                targets_from: str = "all") -> Protocol:
     """Open-loop GI and SnP against closed-loop SnP at the same targets.
 
     `train_apertures`: where the training picks are made (the paper trains real herbs at
-    20, 30, 40 mm, ten picks each). A method whose training picks cannot be fitted (mass not
+    20, 30, 40 mm, ten picks each). `targets_from`: "all" places the targets inside every
+    fitted line's coverage; "snp" inside the SnP line's alone, since the registered test is
+    the closed loop against open-loop SnP and GI's line may cover other masses (rocket,
+    seed 6: GI 1.18-1.74 g, SnP 1.75-2.86 g); GI then refuses what it cannot reach. A method whose training picks cannot be fitted (mass not
     growing with aperture) has no open-loop row; the closed loop then runs without a model
     (limits.closed_loop_start_aperture_mm, then sized from each portion's own picks)."""
     nt = train_trials or trials
+    if targets_from not in ("all", "snp"):
+        raise ValueError(f"targets_from must be 'all' or 'snp', got {targets_from!r}")
     aps = tuple(float(w) for w in train_apertures)
     if len(set(aps)) < 2:
         raise ValueError(f"train_apertures needs >= 2 distinct apertures, got {list(aps)}")
@@ -215,12 +221,13 @@ def closed_loop(trials: int, seed: int, material: str = "staples", train_trials:
         snp_key = f"{material}/snp" if "snp" in open_loop else None  # None: the loop runs unmodelled
         # Explicit targets may lie beyond one pick's reach: the open-loop methods then refuse
         # them (target_out_of_range, stored) and only the closed loop's top-ups can deliver.
-        fitted = [models[f"{material}/{m}"] for m in open_loop]
+        placing = [m for m in open_loop if targets_from == "all" or m == "snp"] or open_loop
+        fitted = [models[f"{material}/{m}"] for m in placing]
         tgs = list(targets) if targets else _targets_from(fitted, fractions)
         if not tgs:  # e.g. GI's line covers 1.18-1.74 g and SnP's 1.75-2.86 g
             raise ValueError("no 0.1 g target lies inside every fitted model's coverage ("
                              + "; ".join(f"{m}: {f.coverage_g()[0]:.2f}-{f.coverage_g()[1]:.2f} g"
-                                         for m, f in zip(open_loop, fitted, strict=True)) + ")")
+                                         for m, f in zip(placing, fitted, strict=True)) + ")")
         for tg in tgs:
             for meth in [*open_loop, "closed_loop"]:
                 key = f"{material}/{meth}" if meth != "closed_loop" else snp_key
@@ -233,6 +240,8 @@ def closed_loop(trials: int, seed: int, material: str = "staples", train_trials:
                               "targets": None if targets is None else list(targets)}
     if aps != APERTURES_MM:  # only when set, so the stores of earlier runs keep their identity
         params["train_apertures"] = list(aps)
+    if targets_from != "all":
+        params["targets_from"] = targets_from
     return Protocol("closed-loop", params,
                     [lambda _m: Phase("train", _cells(seed, [dict(r) for r in train_rows], nt)),
                      test_phase], fits)
