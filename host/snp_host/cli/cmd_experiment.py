@@ -8,6 +8,13 @@ import sys
 from snp_host.cli.registry import Cli
 
 NAMES = ("h1", "h2", "h3", "closed-loop")
+# The --param keys of each protocol (its keyword arguments but those with flags of their
+# own); listed here so `--help` does not import numpy. tests/orchestrator/test_cli_params.py
+# checks them against the protocol functions.
+PARAMS = {"h1": ("apertures",), "h2": ("lengths", "aperture_mm"),
+          "h3": ("fractions", "train", "rows", "protrusion"),
+          "closed-loop": ("fractions", "targets", "train_apertures", "targets_from")}
+FLAGGED = ("train_trials", "material")
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -120,7 +127,10 @@ def register(cli: Cli) -> None:
         p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                        help="override a config value, e.g. --set vibrator.duration_s=1")
         p.add_argument("--param", action="append", default=[], metavar="KEY=JSON",
-                       help="protocol parameter, e.g. --param 'lengths=[6,10]' or --param 'fractions=[0.3,0.7]'")
+                       help=f"protocol parameter ({', '.join(PARAMS[name])}), e.g. "
+                            + {"h1": "--param 'apertures=[20,40]'", "h2": "--param 'lengths=[6,10]'",
+                               "h3": "--param 'fractions=[0.3,0.7]'",
+                               "closed-loop": "--param 'targets_from=\"snp\"'"}[name])
         p.add_argument("--factory", default="snp_host.orchestrator.experiments.sim_station:make_sim_station",
                        help="station factory module:function")
         if name == "closed-loop":
