@@ -201,9 +201,10 @@ def closed_loop(trials: int, seed: int, material: str = "staples", train_trials:
     fitted line's coverage; "snp" inside the SnP line's alone, since the registered test is
     the closed loop against open-loop SnP and GI's line may cover other masses (rocket,
     seed 6: GI 1.18-1.74 g, SnP 1.75-2.86 g); GI then refuses what it cannot reach. With no
-    SnP line (not fitted) they fall back to the lines there are. A method whose training picks cannot be fitted (mass not
-    growing with aperture) has no open-loop row; the closed loop then runs without a model
-    (limits.closed_loop_start_aperture_mm, then sized from each portion's own picks)."""
+    SnP line they fall back to the lines there are. A method whose training picks cannot be
+    fitted (mass not growing with aperture) has no open-loop row; the closed loop then runs
+    without a model (limits.closed_loop_start_aperture_mm, then sized from each portion's
+    own picks)."""
     nt = train_trials or trials
     if targets_from not in ("all", "snp"):
         raise ValueError(f"targets_from must be 'all' or 'snp', got {targets_from!r}")

@@ -39,6 +39,7 @@ from snp_host.store.trials import canonical_json
 
 log = logging.getLogger(__name__)
 
+
 class ExperimentStopped(Exception):
     pass
 
