@@ -163,27 +163,29 @@ def test_a_closed_loop_whose_training_cannot_be_fitted_runs_without_a_model(tmp_
     assert "CLOSED_LOOP PE" in res.tables_md.read_text()
 
 
-def test_a_closed_loop_with_no_common_target_says_so():
+def _disjoint_rocket_fits() -> dict:
+    """s17's rocket lines on seed 6: GI covers 1.18-1.74 g, SnP 1.75-2.86 g."""
     from snp_host.model import Samples, fit_model
+
+    return {"rocket/gi": fit_model("linear", Samples.of([20, 30, 40], [1.18, 1.46, 1.74])),
+            "rocket/snp": fit_model("linear", Samples.of([20, 30, 40], [1.75, 2.30, 2.86]))}
+
+
+def test_a_closed_loop_with_no_common_target_says_so():
     from snp_host.orchestrator.experiments.protocols import closed_loop
 
     proto = closed_loop(2, 1, material="rocket", train_apertures=(20, 40))
-    phases = proto.iter_phases({
-        "rocket/gi": fit_model("linear", Samples.of([20, 30, 40], [1.18, 1.46, 1.74])),
-        "rocket/snp": fit_model("linear", Samples.of([20, 30, 40], [1.75, 2.30, 2.86]))})
+    phases = proto.iter_phases(_disjoint_rocket_fits())
     next(phases)
     with pytest.raises(ValueError, match=r"coverage \(gi: 1.18-1.74 g; snp: 1.75-2.86 g\)"):
         next(phases)
 
 
 def test_closed_loop_targets_can_come_from_the_snp_line_alone():
-    from snp_host.model import Samples, fit_model
     from snp_host.orchestrator.experiments.protocols import closed_loop
 
-    fits = {"rocket/gi": fit_model("linear", Samples.of([20, 30, 40], [1.18, 1.46, 1.74])),
-            "rocket/snp": fit_model("linear", Samples.of([20, 30, 40], [1.75, 2.30, 2.86]))}
     proto = closed_loop(2, 6, material="rocket", train_apertures=(20, 30, 40), targets_from="snp")
-    phases = proto.iter_phases(fits)
+    phases = proto.iter_phases(_disjoint_rocket_fits())
     next(phases)
     test = next(phases).specs
     # s18's hand-made rule: 0.3 and 0.7 of SnP's 1.75-2.86 g on 0.1 g steps; GI still asked
