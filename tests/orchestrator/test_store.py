@@ -1,3 +1,4 @@
+import dataclasses
 import io
 import os
 import signal
@@ -9,7 +10,7 @@ import textwrap
 import pytest
 from bench import bench_devices
 from snp_host.orchestrator import PickCycle, PickRequest
-from snp_host.store import SCHEMA_VERSION, StoreError, TrialStore
+from snp_host.store import NULL, SCHEMA_VERSION, StoreError, TrialStore
 from snp_host.store.schema import MIGRATIONS
 
 
@@ -44,6 +45,17 @@ def test_filters_and_csv_export(tmp_path, cfg):
     assert len(lines) == 3
     with pytest.raises(StoreError):
         store.count(nonsense=1)
+
+
+def test_null_filter_selects_trials_outside_experiments(tmp_path, cfg):
+    store = TrialStore(tmp_path / "t.db")
+    eid = store.create_experiment("probe", {}, seed=1, n_planned=1)
+    own = _trial(cfg, method="snp")
+    store.add_trial(own)
+    store.add_trial(dataclasses.replace(_trial(cfg, method="snp"), experiment_id=eid, trial_index=0))
+    assert [r.trial_id for r in store.trials(experiment_id=NULL)] == [own.trial_id]
+    assert store.count(experiment_id=None) == 2  # None still means "no filter"
+    assert store.count(experiment_id=eid) == 1
 
 
 def test_migrations_upgrade_an_old_store_and_refuse_a_newer_one(tmp_path):

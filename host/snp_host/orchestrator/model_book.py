@@ -25,6 +25,7 @@ import numpy as np
 
 from snp_host.model import FitError, Samples, fit_model
 from snp_host.model.base import MassModel
+from snp_host.store.filters import NULL
 
 # The method whose picks a request is sized by (closed-loop portions are SnP picks).
 MODEL_METHOD = {"closed_loop": "snp"}
@@ -55,7 +56,9 @@ class ModelBook:
     def from_store(store: Any, config: Any, kind: str = "isotonic") -> ModelBook:
         book = ModelBook.for_config(config, kind)
         for mat in book._protrusion:
-            book.observe_all(store.trials(material=mat, status="ok"))
+            # Filtered in SQL: a store shared with large experiments holds mostly their trials.
+            book.observe_all(store.trials(material=mat, status="ok", method=list(LEARNT_METHODS),
+                                          experiment_id=NULL))
         return book
 
     # ---- lookup ---------------------------------------------------------------------------

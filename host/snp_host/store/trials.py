@@ -21,6 +21,7 @@ from typing import Any, TextIO
 
 from snp_host.orchestrator.records import TrialRecord
 from snp_host.orchestrator.version import software_version
+from snp_host.store.filters import NULL
 from snp_host.store.schema import MIGRATIONS, SCHEMA_VERSION
 
 
@@ -138,7 +139,9 @@ class TrialStore:
                 continue
             if key not in COLUMNS:
                 raise StoreError(f"unknown trial filter {key!r}")
-            if isinstance(value, list | tuple | set):
+            if value is NULL:
+                clauses.append(f"{key} IS NULL")
+            elif isinstance(value, list | tuple | set):
                 clauses.append(f"{key} IN ({', '.join('?' * len(value))})")
                 args.extend(str(v) if hasattr(v, "value") else v for v in value)
             else:
