@@ -106,6 +106,43 @@ def test_an_experiments_trials_are_not_the_stations_picks(tmp_path, book, cfg):
     assert again.get("staples", "snp").invert(2.0) == pytest.approx(40.0)
 
 
+def _portion(cfg, **ledger_values) -> TrialRecord:
+    """An 8 g closed-loop portion on the bench, sized by a line of what the bench lifts."""
+    devices, ledger = bench_devices()
+    for k, v in ledger_values.items():
+        setattr(ledger, k, v)
+    line = fit_model("linear", Samples.of([20, 40, 60], [4.8, 9.6, 14.4]))
+    rec = PickCycle(devices, cfg).run(PickRequest(method=Method.CLOSED_LOOP, material="staples",
+                                                  target_g=8.0, model=line))
+    assert rec.status is Status.OK, rec.error
+    return rec
+
+
+def test_a_portions_first_pick_teaches_the_snp_model_if_it_was_dropped_as_it_came(tmp_path, book, cfg):
+    # 8 g held, a quarter falls back on the way: the first drop is 6 g, then a top-up.
+    spilled = _portion(cfg, spill_fraction=0.25)
+    assert [a.kind for a in spilled.actions] == ["pick", "pick"]
+    first = spilled.extra["first_pick"]
+    assert first["aperture_mm"] == pytest.approx(spilled.actions[0].aperture_mm)
+    assert first["picked_g"] == pytest.approx(6.0, abs=0.05)  # that drop's tray mass, not the portion's
+    # 12 g held for 8: material went back before the first drop, so the tray saw no pick.
+    returned = _portion(cfg, areal_g_mm2=0.006)
+    assert "return" in [a.kind for a in returned.actions] and "first_pick" not in returned.extra
+
+    book.observe_all([_rec("snp", w, 0.05 * w) for w in (20, 40, 60)])
+    before = book.get("staples", "snp")
+    assert not book.observe(returned) and book.get("staples", "snp") is before
+    assert book.observe(spilled)
+    after = book.get("staples", "snp")
+    assert after.predict(40.0).mean_g > before.predict(40.0).mean_g + 0.5  # 6 g at 33 mm pulls it up
+    # ... and a restart on the store learns the same
+    with TrialStore(tmp_path / "t.db") as store:
+        for r in [_rec("snp", w, 0.05 * w) for w in (20, 40, 60)] + [spilled, returned]:
+            store.add_trial(r)
+        again = ModelBook.from_store(store, cfg)
+    assert again.get("staples", "snp").predict(40.0).mean_g == pytest.approx(after.predict(40.0).mean_g)
+
+
 def test_a_cycle_without_a_model_refuses_the_target_and_names_the_method(cfg):
     devices, _ = bench_devices()
     rec = PickCycle(devices, cfg).run(PickRequest(material="staples", method="gi", target_g=2.0))

@@ -124,6 +124,8 @@ def run_closed_loop(cycle: PickCycle, t: _Trial) -> None:
         cycle._drop_and_weigh(t)  # adds this drop's tray difference to t.picked_g
         assert t.picked_g is not None
         delivered = t.picked_g
+        if len(t.actions) == 1:  # the first pick, dropped as it came: the model book learns it
+            t.extra["first_pick"] = {"aperture_mm": float(aperture), "picked_g": float(delivered)}
         if delivered >= target - tol:
             break
         aperture = max(min(_top_up_aperture(cycle, t, model, target - delivered), ceiling_mm),

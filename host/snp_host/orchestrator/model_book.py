@@ -13,6 +13,13 @@ experiment ran on the experiment's own simulated stations (cmd/experiment, `snp
 experiment`), so they are left out at start-up as they are online, where a real station
 would otherwise be sized by simulated picks after a restart. A model given by hand (`set`)
 wins over the learnt one: it was given on purpose.
+
+A closed-loop portion teaches the SnP model its first pick when that pick was dropped as
+it came (no return or shake before the drop): it was an SnP pick on a freshly shaken pile,
+weighed in the tray like any other, so a station serving only portions still learns.
+Top-ups are not learnt: they pick beside the hole the last pick left, with no shake
+between, which is not the pile an open-loop pick sees. Returned portions are not either:
+their tray mass is not what the pick lifted.
 """
 
 from __future__ import annotations
@@ -57,8 +64,8 @@ class ModelBook:
         book = ModelBook.for_config(config, kind)
         for mat in book._protrusion:
             # Filtered in SQL: a store shared with large experiments holds mostly their trials.
-            book.observe_all(store.trials(material=mat, status="ok", method=list(LEARNT_METHODS),
-                                          experiment_id=NULL))
+            book.observe_all(store.trials(material=mat, status="ok", experiment_id=NULL,
+                                          method=[*LEARNT_METHODS, *MODEL_METHOD]))
         return book
 
     # ---- lookup ---------------------------------------------------------------------------
@@ -108,10 +115,10 @@ class ModelBook:
         new: dict[tuple[str, str], list[tuple[float, float, float]]] = {}
         with self._lock:
             for r in records:
-                key = self._sample_key(r)
-                if key is not None:
-                    new.setdefault(key, []).append(
-                        (float(r.aperture_mm), float(r.picked_g), float(r.protrusion_mm)))
+                sample = self._sample(r)
+                if sample is not None:
+                    key, w, m = sample
+                    new.setdefault(key, []).append((w, m, float(r.protrusion_mm)))
             for key, rows in new.items():
                 old = self._samples.get(key, Samples.of([], []))
                 w, m, lp = zip(*rows, strict=True)
@@ -121,14 +128,21 @@ class ModelBook:
                 self._refit(key)
         return len(new)
 
-    def _sample_key(self, r: Any) -> tuple[str, str] | None:
+    def _sample(self, r: Any) -> tuple[tuple[str, str], float, float] | None:
+        """(model key, aperture mm, picked g) that a stored trial teaches, or None."""
         method = r.method.value
-        if (r.status.value != "ok" or method not in LEARNT_METHODS or r.picked_g is None
-                or r.experiment_id is not None
-                or r.aperture_mm is None or r.material not in self._protrusion
+        if (r.status.value != "ok" or r.experiment_id is not None
+                or r.material not in self._protrusion
                 or not self._at_protrusion(r.material, float(r.protrusion_mm))):
             return None
-        return r.material, method
+        if method in MODEL_METHOD:  # a closed-loop portion: its first pick, if it stood alone
+            first = r.extra.get("first_pick") if isinstance(r.extra, dict) else None
+            if not first:
+                return None
+            return (r.material, MODEL_METHOD[method]), float(first["aperture_mm"]), float(first["picked_g"])
+        if method not in LEARNT_METHODS or r.picked_g is None or r.aperture_mm is None:
+            return None
+        return (r.material, method), float(r.aperture_mm), float(r.picked_g)
 
     def _at_protrusion(self, material: str, protrusion_mm: float) -> bool:
         want = self._protrusion.get(material)
