@@ -136,7 +136,7 @@ class ModelBook:
                 or not self._at_protrusion(r.material, float(r.protrusion_mm))):
             return None
         if method in MODEL_METHOD:  # a closed-loop portion: its first pick, if it stood alone
-            first = r.extra.get("first_pick") if isinstance(r.extra, dict) else None
+            first = r.extra.get("first_pick")
             if not first:
                 return None
             return (r.material, MODEL_METHOD[method]), float(first["aperture_mm"]), float(first["picked_g"])
