@@ -26,7 +26,6 @@ REASSERT_EVERY_STEPS = 50
 
 
 def measure(spec: TrialSpec, residual: float | None) -> dict[str, Any]:
-    iterations: Counter[int] = Counter()
     left: list[tuple[int, float]] = []  # (iterations used, residual left) per island
     step = pb.stepSimulation
     n = [0]
@@ -38,10 +37,7 @@ def measure(spec: TrialSpec, residual: float | None) -> dict[str, Any]:
                                          physicsClientId=kw.get("physicsClientId", 0), **extra)
         n[0] += 1
         out = step(*args, **kw)
-        for island in out or ():
-            used = int(island["numIterationsUsed"])
-            iterations[used] += 1
-            left.append((used, float(island["remainingResidual"])))
+        left.extend((int(i["numIterationsUsed"]), float(i["remainingResidual"])) for i in out or ())
         return out
 
     pb.stepSimulation = analysed
@@ -49,6 +45,7 @@ def measure(spec: TrialSpec, residual: float | None) -> dict[str, Any]:
         r = run_trial(spec)
     finally:
         pb.stepSimulation = step
+    iterations = Counter(used for used, _ in left)
     cap = max(iterations) if iterations else 0
     at_cap = [x for used, x in left if used == cap]
     islands = sum(iterations.values())
