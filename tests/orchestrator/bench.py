@@ -37,6 +37,7 @@ class Ledger:
     return_fraction: float = 0.4  # share of the held mass a partial opening lets fall back
     spill_fraction: float = 0.0   # share that falls back into the pile on the way to the tray
     drape_clear_z_mm: float = 0.0  # held material lies on the pile while the arm is below this
+    clumps_g: list[float] = field(default_factory=list)  # extra mass tangled onto each next grasp
     log: list[str] = field(default_factory=list)
 
 
@@ -136,7 +137,8 @@ class BenchGripper:
         return SpreadResult(reached, self._ap, reached >= max_mm - 0.5, {"open": 0.1, "close": 0.1})
 
     def _grasp(self, gap_mm: float) -> None:
-        m = min(self.ledger.pile_g, self.ledger.areal_g_mm2 * gap_mm * self.plate_width_mm * 3.0)
+        m = self.ledger.areal_g_mm2 * gap_mm * self.plate_width_mm * 3.0
+        m = min(self.ledger.pile_g, m + (self.ledger.clumps_g.pop(0) if self.ledger.clumps_g else 0.0))
         self.ledger.pile_g -= m
         self.ledger.held_g += m
         self._gap_at_pick = gap_mm

@@ -4,7 +4,7 @@ import dataclasses
 import threading
 
 import pytest
-from bench import bench_devices
+from bench import Ledger, bench_devices
 from snp_host.model import Samples, fit_model
 from snp_host.orchestrator import Method, PickCycle, PickRequest, Status
 
@@ -222,6 +222,49 @@ def test_closed_loop_returns_on_its_last_action_only_when_that_cannot_be_worse(c
     rec = _closed_loop_all_or_nothing(cfg, areal, closed_loop_max_actions=2)
     assert [a.kind for a in rec.actions] == kinds
     assert rec.picked_g == pytest.approx(rec.actions[-1].held_g, abs=0.05)
+
+
+def _clumped(cfg, ledger, **limits):
+    cfg = dataclasses.replace(cfg, limits=dataclasses.replace(cfg.limits, **limits))
+    devices, _ = bench_devices(ledger)
+    rec = PickCycle(devices, cfg).run(PickRequest(method=Method.CLOSED_LOOP, material="staples",
+                                                  target_g=8.0, model=_bench_model()))
+    assert rec.status is Status.OK, rec.error
+    assert rec.picked_g == pytest.approx(ledger.tray_g)
+    return rec
+
+
+def test_closed_loop_dumps_a_clump_that_returns_only_peel_and_picks_afresh(cfg):
+    # 8 g as modelled plus a 16 g clump; a return sheds a tenth (21.6 g held, still over
+    # twice the 8 g wanted): open fully, then a fresh pick brings the 8 g the model predicts.
+    ledger = Ledger(return_fraction=0.1, clumps_g=[16.0])
+    rec = _clumped(cfg, ledger)
+    assert [a.kind for a in rec.actions] == ["pick", "return", "dump", "pick"]
+    assert rec.actions[1].held_g == pytest.approx(21.6, abs=0.01)
+    assert rec.actions[2].aperture_mm == pytest.approx(cfg.limits.aperture_max_mm)
+    assert rec.actions[2].held_g == pytest.approx(0.0, abs=0.01)
+    assert abs(rec.picked_g - 8.0) <= cfg.limits.closed_loop_tolerance_g
+    assert ledger.pile_g + ledger.tray_g + ledger.held_g == pytest.approx(60.0)
+
+
+def test_closed_loop_shakes_when_a_return_releases_nothing_unless_dumping_is_better(cfg):
+    # nothing falls when the plates part a little: 12 g held for 8 is shaken; 24 g is dumped
+    ledger = Ledger(return_fraction=0.0, areal_g_mm2=0.006)
+    assert [a.kind for a in _clumped(cfg, ledger).actions][:3] == ["pick", "return", "shake"]
+    ledger = Ledger(return_fraction=0.0, areal_g_mm2=0.012)
+    assert [a.kind for a in _clumped(cfg, ledger).actions][:3] == ["pick", "return", "dump"]
+
+
+def test_closed_loop_puts_back_an_overfull_last_pick_instead_of_delivering_it(cfg):
+    # The bench lifts half what the model says: 4 g, then a 1.2 g top-up (at the 10 mm
+    # minimum: 4 g is under the model's coverage) caught in a 16 g clump on the last action.
+    # Delivering 17.2 g for the 4 g left errs 13.2 g; putting it back, 4.
+    ledger = Ledger(areal_g_mm2=0.002, clumps_g=[0.0, 16.0])
+    rec = _clumped(cfg, ledger, closed_loop_max_actions=2)
+    assert [a.kind for a in rec.actions] == ["pick", "pick", "dump"]
+    assert rec.actions[1].held_g == pytest.approx(17.2, abs=0.01)
+    assert rec.picked_g == pytest.approx(4.0, abs=0.01)
+    assert rec.extra["closed_loop_actions"] == 3
 
 
 def test_closed_loop_weighs_a_top_up_against_the_pile_as_it_is_before_that_pick(cfg):

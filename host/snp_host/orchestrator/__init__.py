@@ -36,14 +36,14 @@ Telemetry topics published (payload dicts; Telemetry.publish must not block):
     "status" {"state": "running"|"idle"|"stopped", "trial_id"?}
     "phase"  {"trial_id", "phase", "state": "start"|"end"|"failed", "duration_s"?}
     "plan"   {"trial_id", "aperture_mm", x_mm, y_mm, yaw_deg, tip_z_mm, top_z_mm, score, ...}
-    "action" {"trial_id", "kind": "pick"|"return"|"shake", "held_g"}      (closed loop)
+    "action" {"trial_id", "kind": "pick"|"return"|"shake"|"dump", "held_g"}  (closed loop)
     "trial"  TrialRecord.to_dict()
     "experiment" {"experiment_id", "name", "done", "total", "state"}      (experiment runner)
 
 Phases of a trial (TrialRecord.phase_s): agitate (container piles), [weigh_before (pile
 scale; closed loop, or scale.weigh_held_open_loop)], park (arm out of the camera's view),
 capture, plan (FP: fixed point; GI/SnP: snp_host.planner on the pile region only), approach,
-descend, spread (SnP) | grasp (FP/GI), lift, [weigh_held, return | shake, weigh_held, ...],
+descend, spread (SnP) | grasp (FP/GI), lift, [weigh_held, return | shake | dump, weigh_held, ...],
 weigh_tray, transfer, drop, weigh. The closed loop repeats capture..weigh for top-ups; its
 first pick asks the model for min(target, what one pick covers). A weigh_held that does not
 settle raises the held portion in steps (scale.held_lift_*) before it gives up: material

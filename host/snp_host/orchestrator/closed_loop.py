@@ -8,11 +8,15 @@ a further (top-up) pick for the remainder, its aperture from the mass model, wei
 against the pile as it is just before that pick. With no model for the material (a new one:
 the loop needs none to weigh), the first pick is at limits.closed_loop_start_aperture_mm and
 each top-up is sized from the portion's own picks. Every pick,
-return and shake counts as one action, bounded by limits.closed_loop_max_actions.
+return, shake and dump counts as one action, bounded by limits.closed_loop_max_actions.
 
-The last action is a return only if the held mass is over twice the remainder: otherwise
-delivering errs by held - remainder, less than a return that lets everything go (the
-remainder) with no action left for a top-up. Optionally (limits.closed_loop_repick_shrink_mm
+A grasp held over twice the remainder is worse to deliver (it errs by held - remainder)
+than to put back (it errs by the remainder). So the last action is a return only then, and
+a correction that leaves it there having shed under half the excess (a tangled clump, which
+wider openings only peel) is followed by a dump: the plates open fully and shake over the
+container, then close, and the next action picks afresh. If no action is left for it, the
+grasp is dumped anyway, one action over the bound, and the portion ends short rather than
+far over. Optionally (limits.closed_loop_repick_shrink_mm
 > 0), a pick that overshot caps the portion's later picks that much narrower; measured at
 10 mm it gained nothing, so it is off by default.
 """
@@ -58,8 +62,17 @@ def _own_picks_aperture(cycle: PickCycle, t: _Trial, remaining_g: float) -> floa
     return min(max(w, lim.aperture_min_mm), lim.aperture_max_mm)
 
 
+def _shake(cycle: PickCycle, here: Pose, low_z: float) -> None:
+    cfg = cycle.config
+    amp = cfg.arm.shake_amplitude_mm
+    for _ in range(cfg.arm.shake_cycles):
+        for dx in (amp, -amp):
+            cycle._move(Pose(here.x_mm + dx, here.y_mm, low_z, here.yaw_deg), cfg.arm.travel_speed_mm_s)
+    cycle._move(Pose(here.x_mm, here.y_mm, low_z, here.yaw_deg), cfg.arm.travel_speed_mm_s)
+
+
 def _return_excess(cycle: PickCycle, t: _Trial, kind: str, k: int) -> float:
-    """One return action over the container; returns the opening used (mm)."""
+    """One correction (return, shake or dump) over the container; returns the opening (mm)."""
     cfg, arm, g = cycle.config, cycle.devices.arm, cycle.devices.gripper
     plan = t.plan
     assert plan is not None
@@ -67,21 +80,37 @@ def _return_excess(cycle: PickCycle, t: _Trial, kind: str, k: int) -> float:
     low_z = min(cfg.geometry.safe_z_mm, plan.top_z_mm + RETURN_CLEARANCE_MM)
     with cycle._phase(t, kind):
         cycle._move(Pose(here.x_mm, here.y_mm, low_z, here.yaw_deg), cfg.arm.descend_speed_mm_s)
-        if kind == "return":
+        if kind in ("return", "dump"):
             grasp = t.grasp_final_mm or 0.0
-            w = min(grasp + k * cfg.gripper.partial_open_step_mm, cfg.limits.aperture_max_mm)
-            cycle._call("gripper", g.move_to, w, cfg.gripper.open_speed_mm_s)
+            w = cfg.limits.aperture_max_mm if kind == "dump" else \
+                min(grasp + k * cfg.gripper.partial_open_step_mm, cfg.limits.aperture_max_mm)
+            w = cycle._call("gripper", g.move_to, w, cfg.gripper.open_speed_mm_s).aperture_mm
+            if kind == "dump":  # open plates shaken: what hangs on their faces falls too
+                _shake(cycle, here, low_z)
             res = cycle._call("gripper", g.move_to, cfg.gripper.grasp_close_mm, cfg.gripper.close_speed_mm_s)
             t.grasp_final_mm = res.aperture_mm
         else:
             w = g.aperture_mm()
-            amp = cfg.arm.shake_amplitude_mm
-            for _ in range(cfg.arm.shake_cycles):
-                for dx in (amp, -amp):
-                    cycle._move(Pose(here.x_mm + dx, here.y_mm, low_z, here.yaw_deg), cfg.arm.travel_speed_mm_s)
-            cycle._move(Pose(here.x_mm, here.y_mm, low_z, here.yaw_deg), cfg.arm.travel_speed_mm_s)
+            _shake(cycle, here, low_z)
         cycle._move(Pose(here.x_mm, here.y_mm, cfg.geometry.safe_z_mm, here.yaw_deg), cfg.arm.lift_speed_mm_s)
     return w
+
+
+def _correct(cycle: PickCycle, t: _Trial, kind: str, k: int, pile_ref: float) -> float:
+    """One correction, recorded and published; returns the held mass weighed after it."""
+    w = _return_excess(cycle, t, kind, k)
+    held = cycle._weigh_held(t, pile_ref)
+    t.actions.append(Action(kind, w, held))
+    cycle.telemetry.publish("action", {"trial_id": t.trial_id, "kind": kind, "held_g": held})
+    return held
+
+
+def _next_correction(kind: str, before_g: float, held_g: float, remaining_g: float,
+                     noise_g: float) -> str:
+    if held_g > 2.0 * remaining_g and before_g - held_g < 0.5 * (before_g - remaining_g):
+        return "dump"  # still worse than nothing and barely shedding: a clump hangs on
+    # An opening that released nothing: the material hangs on the plates; shake next (and back).
+    return "shake" if kind == "return" and before_g - held_g < noise_g else "return"
 
 
 def run_closed_loop(cycle: PickCycle, t: _Trial) -> None:
@@ -112,15 +141,12 @@ def run_closed_loop(cycle: PickCycle, t: _Trial) -> None:
             ceiling_mm = min(ceiling_mm, aperture - lim.closed_loop_repick_shrink_mm)
         k, kind = 0, "return"
         while held > remaining + tol and n < max_actions and (n + 1 < max_actions or held > 2.0 * remaining):
-            k += 1
-            w = _return_excess(cycle, t, kind, k)
+            k, n, before = k + 1, n + 1, held
+            held = _correct(cycle, t, kind, k, pile_ref)
+            kind = _next_correction(kind, before, held, remaining, noise_g)
+        if held > remaining + tol and held > 2.0 * remaining:  # no action left: put it back
             n += 1
-            before = held
-            held = cycle._weigh_held(t, pile_ref)
-            t.actions.append(Action(kind, w, held))
-            cycle.telemetry.publish("action", {"trial_id": t.trial_id, "kind": kind, "held_g": held})
-            # An opening that released nothing: the material hangs on; shake next (and back).
-            kind = "shake" if kind == "return" and before - held < noise_g else "return"
+            held = _correct(cycle, t, "dump", k + 1, pile_ref)
         cycle._drop_and_weigh(t)  # adds this drop's tray difference to t.picked_g
         assert t.picked_g is not None
         delivered = t.picked_g

@@ -2,7 +2,7 @@
 
 Phases (each timed into TrialRecord.phase_s and published as telemetry):
 agitate, [weigh_before,] park, capture, plan, approach, descend, spread | grasp, lift,
-[weigh_held, return | shake, weigh_held ...], weigh_tray, transfer, drop, weigh.
+[weigh_held, return | shake | dump, weigh_held ...], weigh_tray, transfer, drop, weigh.
 A failure in any phase ends the trial: the status names it, the station goes to its safe
 state (motion stopped, plates held, arm raised to safe height unless stopped by the
 operator) and the record is returned (and stored by the caller). Nothing is retried.

@@ -15,7 +15,7 @@ would otherwise be sized by simulated picks after a restart. A model given by ha
 wins over the learnt one: it was given on purpose.
 
 A closed-loop portion teaches the SnP model its first pick when that pick was dropped as
-it came (no return or shake before the drop): it was an SnP pick on a freshly shaken pile,
+it came (no correction before the drop): it was an SnP pick on a freshly shaken pile,
 weighed in the tray like any other, so a station serving only portions still learns.
 Top-ups are not learnt: they pick beside the hole the last pick left, with no shake
 between, which is not the pile an open-loop pick sees. Returned portions are not either:

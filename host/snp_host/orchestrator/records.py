@@ -67,9 +67,12 @@ class PlanSummary:
     planner_ms: float | None = None
 
 
+CORRECTIONS = ("return", "shake", "dump")  # closed-loop actions on a held grasp
+
+
 @dataclass(frozen=True)
 class Action:
-    """One closed-loop correction step: kind in {pick, return, shake, dump, drop}."""
+    """One closed-loop step: kind in {pick, return, shake, dump} (CORRECTIONS: all but pick)."""
 
     kind: str
     aperture_mm: float
