@@ -143,6 +143,25 @@ def test_a_portions_first_pick_teaches_the_snp_model_if_it_was_dropped_as_it_cam
     assert again.get("staples", "snp").predict(40.0).mean_g == pytest.approx(after.predict(40.0).mean_g)
 
 
+def test_portions_alone_bootstrap_a_model_by_sizing_first_picks_from_the_learnt_ones(book, cfg):
+    # The bench lifts 0.24 g/mm. With no model the first portion starts at the configured
+    # aperture; later ones at the learnt picks' g/mm, so their first picks differ and fit.
+    starts = []
+    for target_g in (12.0, 12.0, 6.0):
+        devices, _ = bench_devices()
+        rec = PickCycle(devices, cfg, models=book).run(
+            PickRequest(method=Method.CLOSED_LOOP, material="staples", target_g=target_g))
+        assert rec.status is Status.OK, rec.error
+        assert book.get("staples", "snp") is None  # not fitted before the third pick
+        starts.append((rec.actions[0].aperture_mm, rec.aperture_source.split(" ")[0]))
+        assert book.observe(rec)
+    assert starts[0] == (cfg.limits.closed_loop_start_aperture_mm, "closed_loop_start")
+    assert starts[1][1] == starts[2][1] == "closed_loop_ratio"
+    assert starts[1][0] == pytest.approx(12.0 / 0.24, abs=0.5) and starts[2][0] == pytest.approx(25.0, abs=0.5)
+    model = book.get("staples", "snp")
+    assert model is not None and model.invert(9.0) == pytest.approx(37.5, abs=2.0)
+
+
 def test_a_cycle_without_a_model_refuses_the_target_and_names_the_method(cfg):
     devices, _ = bench_devices()
     rec = PickCycle(devices, cfg).run(PickRequest(material="staples", method="gi", target_g=2.0))

@@ -6,8 +6,9 @@ a little wider than the grasp (material between them falls back), close, lift, r
 if an opening changed nothing, shake instead. Under target - tolerance after the drop:
 a further (top-up) pick for the remainder, its aperture from the mass model, weighed
 against the pile as it is just before that pick. With no model for the material (a new one:
-the loop needs none to weigh), the first pick is at limits.closed_loop_start_aperture_mm and
-each top-up is sized from the portion's own picks. Every pick,
+the loop needs none to weigh), the first pick is at limits.closed_loop_start_aperture_mm (or
+at the mass per mm of the station's learnt picks, ModelBook.ratio_g_per_mm) and each top-up
+is sized from the portion's own picks. Every pick,
 return, shake and dump counts as one action, bounded by limits.closed_loop_max_actions.
 
 A grasp held over twice the remainder is worse to deliver (it errs by held - remainder)

@@ -223,10 +223,20 @@ class PickCycle:
             if req.method is not Method.CLOSED_LOOP:
                 raise TrialAborted(Status.INVALID_REQUEST, f"no mass model for material {req.material!r} "
                                    f"with method {req.method.value}: {why} (or give aperture_mm)")
-            # Weighing while held needs no model: start at a configured aperture and size
-            # the rest from this portion's own picks (closed_loop._top_up_aperture).
-            t.aperture_mm = self.config.limits.closed_loop_start_aperture_mm
-            t.aperture_source = f"closed_loop_start (no mass model: {why})"
+            # Weighing while held needs no model: the rest is sized from this portion's own
+            # picks (closed_loop._top_up_aperture). The first pick is at a configured aperture
+            # until the station has learnt picks, then at their mass per mm: so successive
+            # portions' first picks spread over apertures and a fit becomes possible.
+            lim = self.config.limits
+            ratio = self.models.ratio_g_per_mm(req.material, req.method.value, t.protrusion_mm)
+            if ratio is None:
+                t.aperture_mm = lim.closed_loop_start_aperture_mm
+                t.aperture_source = f"closed_loop_start (no mass model: {why})"
+                return
+            g_per_mm, n = ratio
+            t.aperture_mm = min(max(req.target_g / g_per_mm, lim.aperture_min_mm), lim.aperture_max_mm)
+            t.aperture_source = (f"closed_loop_ratio ({g_per_mm:.4g} g/mm from {n} learnt picks; "
+                                 f"no mass model: {why})")
             return
         first_g = req.target_g
         if req.method is Method.CLOSED_LOOP:

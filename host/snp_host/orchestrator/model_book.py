@@ -81,6 +81,19 @@ class ModelBook:
                 return None  # learnt at another leg length: it does not apply
             return self._learnt.get((material, m))
 
+    def ratio_g_per_mm(self, material: str, method: str = "snp",
+                       protrusion_mm: float | None = None) -> tuple[float, int] | None:
+        """The learnt picks' mass per mm of aperture through the origin (sum m / sum w) and
+        how many there are, or None: what sizes a closed-loop first pick while the picks are
+        too few or too alike for a fit (every one at the start aperture, say)."""
+        if protrusion_mm is not None and not self._at_protrusion(material, protrusion_mm):
+            return None
+        with self._lock:
+            s = self._samples.get((material, model_method(method)))
+        if s is None or float(np.sum(s.mass_g)) <= 0.0 or float(np.sum(s.aperture_mm)) <= 0.0:
+            return None
+        return float(np.sum(s.mass_g) / np.sum(s.aperture_mm)), len(s)
+
     def why_not(self, material: str, method: str = "snp") -> str:
         """Why get() has no model for this pair, for an operator's error message."""
         key = (material, model_method(method))
