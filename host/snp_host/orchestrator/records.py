@@ -75,7 +75,7 @@ class Action:
     """One closed-loop step: kind in {pick, return, shake, dump} (CORRECTIONS: all but pick)."""
 
     kind: str
-    aperture_mm: float
+    aperture_mm: float             # a pick's aperture; the opening a return or dump reached
     held_g: float | None = None    # held mass measured by differential weighing after the action
     note: str = ""
 
