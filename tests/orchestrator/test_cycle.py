@@ -267,6 +267,25 @@ def test_closed_loop_puts_back_an_overfull_last_pick_instead_of_delivering_it(cf
     assert rec.extra["closed_loop_actions"] == 3
 
 
+def test_closed_loop_first_pick_aims_at_its_share_of_the_target(cfg):
+    half = dataclasses.replace(cfg, limits=dataclasses.replace(cfg.limits, closed_loop_first_fraction=0.5))
+
+    def portion(target_g):
+        devices, _ = bench_devices()
+        rec = PickCycle(devices, half).run(PickRequest(method=Method.CLOSED_LOOP, material="staples",
+                                                       target_g=target_g, model=_bench_model()))
+        assert rec.status is Status.OK, rec.error
+        return rec
+
+    # Half of 12 g: 6 g at 25 mm on the bench's 0.24 g/mm, then a 6 g top-up.
+    rec = portion(12.0)
+    assert [(a.kind, round(a.aperture_mm, 2)) for a in rec.actions] == [("pick", 25.0), ("pick", 25.0)]
+    assert "first pick 6.00 g" in rec.aperture_source
+    assert rec.picked_g == pytest.approx(12.0, abs=0.01)
+    # Half of 8 g is under what the model covers (4.8 g at 20 mm): its smallest pick.
+    assert portion(8.0).actions[0].aperture_mm == pytest.approx(20.0)
+
+
 def test_closed_loop_weighs_a_top_up_against_the_pile_as_it_is_before_that_pick(cfg):
     # 8 g held, a quarter falls back into the container on the way: 6 g delivered, the pile
     # 2 g heavier than when the portion hung above it. The top-up lifts 2.4 g (10 mm gap).

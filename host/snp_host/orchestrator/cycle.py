@@ -234,15 +234,17 @@ class PickCycle:
                 t.aperture_source = f"closed_loop_start (no mass model: {why})"
                 return
             g_per_mm, n = ratio
-            t.aperture_mm = min(max(req.target_g / g_per_mm, lim.aperture_min_mm), lim.aperture_max_mm)
+            first_g = lim.closed_loop_first_fraction * req.target_g
+            t.aperture_mm = min(max(first_g / g_per_mm, lim.aperture_min_mm), lim.aperture_max_mm)
             t.aperture_source = (f"closed_loop_ratio ({g_per_mm:.4g} g/mm from {n} learnt picks; "
                                  f"no mass model: {why})")
             return
         first_g = req.target_g
         if req.method is Method.CLOSED_LOOP:
-            # The first pick asks for what one pick can give; top-ups deliver the rest.
+            # The first pick asks for its share of the target, within what one pick can
+            # give; top-ups deliver the rest.
             lo, hi = model.coverage_g(t.protrusion_mm)
-            first_g = min(max(req.target_g, lo), hi)
+            first_g = min(max(self.config.limits.closed_loop_first_fraction * req.target_g, lo), hi)
         t.aperture_mm = self._invert(model, first_g, t.protrusion_mm)
         t.aperture_source = f"model:{model.name}" + ("" if first_g == req.target_g else
                                                       f" (first pick {first_g:.2f} g)")
