@@ -30,6 +30,29 @@ def test_fit_prints_the_fit_residuals_and_writes_a_plot(tmp_path, cfg, capsys):
     assert png.read_bytes()[:4] == b"\x89PNG"
 
 
+def test_fit_with_portions_adds_their_first_picks_as_the_service_learns_them(tmp_path, cfg, capsys):
+    from snp_host.model import Samples, fit_model
+    from snp_host.orchestrator import Method, Status
+
+    db = tmp_path / "t.db"
+    _fill(db, cfg)
+    devices, ledger = bench_devices()
+    ledger.spill_fraction = 0.25  # 8 g held, 6 g dropped: a first pick dropped as it came, then a top-up
+    line = fit_model("linear", Samples.of([20, 40, 60], [4.8, 9.6, 14.4]))
+    rec = PickCycle(devices, cfg).run(PickRequest(method=Method.CLOSED_LOOP, material="staples",
+                                                  target_g=8.0, model=line))
+    assert rec.status is Status.OK and "first_pick" in rec.extra
+    with TrialStore(db) as store:
+        store.add_trial(rec)
+    assert main(["fit", "--material", "staples", "--db", str(db), "--method", "snp"]) == 0
+    assert "staples / snp: 15 trials" in capsys.readouterr().out
+    assert main(["fit", "--material", "staples", "--db", str(db), "--method", "snp", "--with-portions"]) == 0
+    out = capsys.readouterr().out
+    assert "staples / snp: 16 trials" in out and "33.3" in out  # the portion's first aperture
+    assert main(["fit", "--material", "staples", "--db", str(db), "--method", "gi", "--with-portions"]) == 2
+    assert "use --method snp" in capsys.readouterr().err
+
+
 def test_fit_refuses_out_of_range_target_with_one_clean_line(tmp_path, cfg, capsys):
     db = tmp_path / "t.db"
     _fill(db, cfg)

@@ -18,8 +18,13 @@ def _fit(args: argparse.Namespace) -> int:
 
     store = TrialStore(args.db)
     mats = args.material.split(",")
-    recs = store.trials(material=mats, method=args.method, status="ok", experiment_id=args.experiment)
-    samples = samples_from_trials(recs)
+    method: str | list[str] | None = args.method
+    if args.with_portions:
+        if args.method not in (None, "snp"):
+            raise ValueError("--with-portions adds SnP picks (portions' first picks): use --method snp")
+        method = None if args.method is None else ["snp", "closed_loop"]
+    recs = store.trials(material=mats, method=method, status="ok", experiment_id=args.experiment)
+    samples = samples_from_trials(recs, first_picks=args.with_portions)
     if len(samples) == 0:
         raise ValueError(f"no successful open-loop trials for {args.material}"
                          + (f" ({args.method})" if args.method else "") + f" in {args.db}")
@@ -53,6 +58,9 @@ def register(cli: Cli) -> None:
                    help="comma-separated model kinds: linear, isotonic, protrusion (default linear,isotonic)")
     p.add_argument("--db", default=DEFAULT_DB, help=f"trial store (default {DEFAULT_DB})")
     p.add_argument("--experiment", default=None, help="only trials of this experiment id")
+    p.add_argument("--with-portions", action="store_true",
+                   help="also closed-loop portions' first picks dropped as they came, as the "
+                        "service's SnP model learns them")
     p.add_argument("--target", type=float, default=None, help="also invert for this target mass (g)")
     p.add_argument("--protrusion-mm", type=float, default=None, help="protrusion to predict at (protrusion model)")
     p.add_argument("--plot", default=None, metavar="OUT.png", help="write the fit and residual plot")

@@ -30,14 +30,29 @@ def fit_model(kind: str, samples: Samples) -> MassModel:
     raise ValueError(f"unknown model kind {kind!r} (known: {', '.join(MODEL_KINDS)})")
 
 
-def samples_from_trials(trials: Iterable[Any]) -> Samples:
-    """(aperture, picked mass, protrusion) of successful open-loop trials (TrialRecords)."""
+def trial_sample(t: Any, first_picks: bool = False) -> tuple[float, float] | None:
+    """(aperture mm, picked g) one successful trial (a TrialRecord) gives a mass model: an
+    open-loop pick or, with `first_picks`, a closed-loop portion's first pick if it was
+    dropped as it came (`extra.first_pick`: an SnP pick on a freshly shaken pile)."""
+    if t.status.value != "ok":
+        return None
+    if t.method.value == "closed_loop":
+        first = t.extra.get("first_pick") if first_picks else None
+        return (float(first["aperture_mm"]), float(first["picked_g"])) if first else None
+    if t.picked_g is None or t.aperture_mm is None:
+        return None
+    return float(t.aperture_mm), float(t.picked_g)
+
+
+def samples_from_trials(trials: Iterable[Any], first_picks: bool = False) -> Samples:
+    """(aperture, picked mass, protrusion) of successful open-loop trials and, with
+    `first_picks`, of closed-loop portions' first picks (trial_sample)."""
     w, m, lp = [], [], []
     for t in trials:
-        if t.status.value == "ok" and t.picked_g is not None and t.aperture_mm is not None \
-                and t.method.value != "closed_loop":
-            w.append(t.aperture_mm)
-            m.append(t.picked_g)
+        s = trial_sample(t, first_picks)
+        if s is not None:
+            w.append(s[0])
+            m.append(s[1])
             lp.append(t.protrusion_mm)
     return Samples.of(w, m, lp)
 
@@ -57,4 +72,5 @@ def fit_from_store(store: Any, kind: str, material: str | list[str], method: str
 __all__ = [
     "MODEL_KINDS", "FitError", "IsotonicModel", "LinearModel", "MassModel", "OutOfCoverage",
     "Prediction", "ProtrusionModel", "Samples", "fit_from_store", "fit_model", "samples_from_trials",
+    "trial_sample",
 ]

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from snp_host.model import FitError, Samples, fit_model
+from snp_host.model import FitError, Samples, fit_model, trial_sample
 from snp_host.model.base import MassModel
 from snp_host.store.filters import NULL
 
@@ -148,14 +148,10 @@ class ModelBook:
                 or r.material not in self._protrusion
                 or not self._at_protrusion(r.material, float(r.protrusion_mm))):
             return None
-        if method in MODEL_METHOD:  # a closed-loop portion: its first pick, if it stood alone
-            first = r.extra.get("first_pick")
-            if not first:
-                return None
-            return (r.material, MODEL_METHOD[method]), float(first["aperture_mm"]), float(first["picked_g"])
-        if method not in LEARNT_METHODS or r.picked_g is None or r.aperture_mm is None:
+        if method not in LEARNT_METHODS and method not in MODEL_METHOD:
             return None
-        return (r.material, method), float(r.aperture_mm), float(r.picked_g)
+        s = trial_sample(r, first_picks=True)  # a portion: its first pick, if it stood alone
+        return None if s is None else ((r.material, model_method(method)), s[0], s[1])
 
     def _at_protrusion(self, material: str, protrusion_mm: float) -> bool:
         want = self._protrusion.get(material)
