@@ -132,7 +132,8 @@ class Limits:
     # picks are then sized from the portion's own picks (mass held per mm of aperture).
     closed_loop_start_aperture_mm: float = _f(40.0, lo=0.0, hi=200.0, lo_open=True)
     # The first pick aims at this share of the target: an overshoot costs returns that on
-    # herbs let all go, a shortfall one top-up (1 = aim at the target).
+    # herbs let all go, a shortfall one top-up (1 = aim at the target; 0.6 measured no
+    # better on plastic herbs, s20-learning-herbs-aimlow in docs/results.md).
     closed_loop_first_fraction: float = _f(1.0, lo=0.0, hi=1.0, lo_open=True)
 
 
