@@ -67,12 +67,9 @@ class PlanSummary:
     planner_ms: float | None = None
 
 
-CORRECTIONS = ("return", "shake", "dump")  # closed-loop actions on a held grasp
-
-
 @dataclass(frozen=True)
 class Action:
-    """One closed-loop step: kind in {pick, return, shake, dump} (CORRECTIONS: all but pick)."""
+    """One closed-loop step: kind in {pick, return, shake, dump}."""
 
     kind: str
     aperture_mm: float             # a pick's aperture; the opening a return or dump reached

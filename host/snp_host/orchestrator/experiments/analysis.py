@@ -19,7 +19,7 @@ from snp_host.orchestrator.experiments.stats import (
     stratified_brown_forsythe,
     welch_t,
 )
-from snp_host.orchestrator.records import CORRECTIONS, TrialRecord
+from snp_host.orchestrator.records import TrialRecord
 
 PAPER_H2_SD = {6.0: (1.013, 0.753), 8.0: (1.370, 1.141), 10.0: (1.729, 1.640), 12.0: (1.333, 1.156)}
 PAPER_H3 = {  # (row, m_t): (GI mean, GI sd, SnP mean, SnP sd)
@@ -97,10 +97,9 @@ def held_before_drop_g(r: TrialRecord) -> float | None:
     for a in r.actions:
         if a.kind == "pick" and last is not None:
             total += last
-        if a.kind == "pick" or a.kind in CORRECTIONS:
-            if a.held_g is None:
-                return None
-            last = a.held_g
+        if a.held_g is None:
+            return None
+        last = a.held_g
     return None if last is None else total + last
 
 
