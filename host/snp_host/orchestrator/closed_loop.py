@@ -72,7 +72,7 @@ def _shake(cycle: PickCycle, here: Pose, low_z: float) -> None:
     cycle._move(Pose(here.x_mm, here.y_mm, low_z, here.yaw_deg), cfg.arm.travel_speed_mm_s)
 
 
-def _return_excess(cycle: PickCycle, t: _Trial, kind: str, k: int) -> float:
+def _correction_moves(cycle: PickCycle, t: _Trial, kind: str, k: int) -> float:
     """One correction (return, shake or dump) over the container; returns the opening (mm)."""
     cfg, arm, g = cycle.config, cycle.devices.arm, cycle.devices.gripper
     plan = t.plan
@@ -99,7 +99,7 @@ def _return_excess(cycle: PickCycle, t: _Trial, kind: str, k: int) -> float:
 
 def _correct(cycle: PickCycle, t: _Trial, kind: str, k: int, pile_ref: float) -> float:
     """One correction, recorded and published; returns the held mass weighed after it."""
-    w = _return_excess(cycle, t, kind, k)
+    w = _correction_moves(cycle, t, kind, k)
     held = cycle._weigh_held(t, pile_ref)
     t.actions.append(Action(kind, w, held))
     cycle.telemetry.publish("action", {"trial_id": t.trial_id, "kind": kind, "held_g": held})
