@@ -21,18 +21,12 @@ import json
 from typing import Any
 
 import numpy as np
+from snp_host.cli.cmd_experiment import parse_overrides
 from snp_host.config import load_config
 from snp_host.orchestrator import Method, PickCycle, PickRequest
 from snp_host.orchestrator.experiments.protocols import trial_seed
 from snp_host.orchestrator.experiments.sim_station import make_sim_station
 from snp_host.orchestrator.model_book import ModelBook
-
-
-def _value(text: str) -> Any:
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError:
-        return text
 
 
 def run(material: str, portions: int, target_g: float, seed: int,
@@ -95,8 +89,8 @@ def main() -> None:
                     help="the baseline: the book learns nothing, every portion starts alike")
     ap.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     args = ap.parse_args()
-    overrides = {k: _value(v) for k, _, v in (kv.partition("=") for kv in args.set)}
-    rows = run(args.material, args.portions, args.target_g, args.seed, overrides, not args.no_learn)
+    rows = run(args.material, args.portions, args.target_g, args.seed, parse_overrides(args.set),
+               not args.no_learn)
     s = summary(rows, args.target_g)
     print(json.dumps(s) if args.json else
           f"first half {s['first_half']}\nsecond half {s['second_half']}\nsources {s['sources']}")

@@ -23,13 +23,7 @@ def _run(args: argparse.Namespace) -> int:
     from snp_host.config import load_config
     from snp_host.orchestrator.experiments.runner import run_experiment
 
-    overrides = {}
-    for kv in args.set:
-        key, sep, value = kv.partition("=")
-        if not sep:
-            raise ValueError(f"--set expects KEY=VALUE, got {kv!r}")
-        overrides[key] = _num(value)
-    cfg = load_config(args.config, overrides=overrides)
+    cfg = load_config(args.config, overrides=parse_overrides(args.set))
     out = Path(args.out)
     db = args.db or str(out / "trials.db")
     kwargs = {}
@@ -85,6 +79,17 @@ def _run(args: argparse.Namespace) -> int:
     print(f"tables: {res.tables_md}  plots: {', '.join(str(p) for p in res.plots)}")
     print(res.tables_md.read_text())
     return 0
+
+
+def parse_overrides(items: list[str]) -> dict[str, object]:
+    """`--set KEY=VALUE` items as load_config overrides (numbers and booleans parsed)."""
+    overrides = {}
+    for kv in items:
+        key, sep, value = kv.partition("=")
+        if not sep:
+            raise ValueError(f"--set expects KEY=VALUE, got {kv!r}")
+        overrides[key] = _num(value)
+    return overrides
 
 
 def _num(v: str) -> object:
