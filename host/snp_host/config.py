@@ -64,6 +64,9 @@ class GripperConfig:
     grasp_close_mm: float = _f(0.0, lo=0.0, hi=200.0)
     partial_open_step_mm: float = _f(4.0, lo=0.0, hi=50.0, lo_open=True)
     aperture_tolerance_mm: float = _f(1.5, lo=0.0, hi=20.0, lo_open=True)
+    # Simulator only: the plate faces' contacts as springs of this stiffness (0 = rigid), a
+    # staple leg's give at the plates (sim/README.md, "Soft plate faces").
+    sim_plate_contact_n_per_mm: float = _f(0.0, lo=0.0, hi=100.0)
 
 
 @dataclass(frozen=True)

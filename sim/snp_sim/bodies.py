@@ -167,6 +167,7 @@ class GripperGeometry:
 
 # Joint indices of the gripper multibody.
 J_X, J_Y, J_Z, J_YAW, J_LEFT, J_RIGHT = range(6)
+PLATE_DAMPING_MASS_G = 0.44   # soft plate faces are damped critically for one l = 10 staple
 
 
 def create_gripper(client: int, geo: GripperGeometry, st: SimSettings) -> int:
@@ -229,6 +230,11 @@ def create_gripper(client: int, geo: GripperGeometry, st: SimSettings) -> int:
     for j in range(6):
         pb.changeDynamics(body, j, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
                           lateralFriction=0.78, maxJointVelocity=v_cap, physicsClientId=client)
+    if st.plate_contact_n_per_mm > 0:
+        k = st.force(st.plate_contact_n_per_mm) / st.u(1.0)
+        c = 2.0 * math.sqrt(k * st.m(PLATE_DAMPING_MASS_G))
+        for j in (J_LEFT, J_RIGHT):
+            pb.changeDynamics(body, j, contactStiffness=k, contactDamping=c, physicsClientId=client)
     pb.changeDynamics(body, -1, activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING,
                       physicsClientId=client)
     return body

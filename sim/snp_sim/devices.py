@@ -65,6 +65,8 @@ def sim_station(material: str, protrusion_mm: float | None, seed: int, config: A
         settings = replace(settings, herb_stem_pieces=mat_cfg.sim_stem_pieces,
                            herb_flexural_rigidity_n_m2=mat_cfg.sim_stem_rigidity_n_m2)
     g = config.gripper
+    if g.sim_plate_contact_n_per_mm > 0:
+        settings = replace(settings, plate_contact_n_per_mm=g.sim_plate_contact_n_per_mm)
     geo = GripperGeometry(plate_width_mm=g.plate_width_mm, plate_thickness_mm=g.plate_thickness_mm,
                           max_aperture_mm=g.max_aperture_mm)
     return SimStation(spec, seed=seed, settings=settings, layout=Layout.from_config(config),

@@ -42,6 +42,11 @@ class SimSettings:
     herb_stem_pieces: int = 1
     herb_flexural_rigidity_n_m2: float = 1.19e-4   # a 3 mm soft-PVC stem, E = 0.03 GPa
     herb_bending_damping_ratio: float = 0.5
+    # Plate faces as springs against what they touch (0 = rigid, the default): a staple leg
+    # pressed at its tip by a plate bends (1.8 N/mm for a 10 mm leg of 0.5 mm wire), where a
+    # rigid one wedged across the gap stops the plates as a strut (sim/README.md, "Soft
+    # plate faces"). Damped critically for one staple against the plate.
+    plate_contact_n_per_mm: float = 0.0
 
     def __post_init__(self) -> None:
         if not 1e-5 <= self.dt_s <= 0.02:
@@ -56,6 +61,8 @@ class SimSettings:
             raise ValueError(f"herb_stem_pieces must be in [1, 8], got {self.herb_stem_pieces}")
         if self.herb_flexural_rigidity_n_m2 <= 0 or self.herb_bending_damping_ratio < 0:
             raise ValueError("herb flexural rigidity must be > 0 and its damping ratio >= 0")
+        if self.plate_contact_n_per_mm < 0:
+            raise ValueError(f"plate_contact_n_per_mm must be >= 0, got {self.plate_contact_n_per_mm}")
         if not 0.0 <= self.warm_starting_factor <= 1.0:
             raise ValueError(f"warm_starting_factor must be in [0, 1], got {self.warm_starting_factor}")
 
@@ -67,7 +74,8 @@ class SimSettings:
                    if self.staple_stiffness_n_per_mm > 0 else "")
                 + (f"-w{self.warm_starting_factor:g}" if self.warm_starting_factor != 0.1 else "")
                 + (f"-stem{self.herb_stem_pieces}-EI{self.herb_flexural_rigidity_n_m2:g}"
-                   f"-zs{self.herb_bending_damping_ratio:g}" if self.herb_stem_pieces > 1 else ""))
+                   f"-zs{self.herb_bending_damping_ratio:g}" if self.herb_stem_pieces > 1 else "")
+                + (f"-pk{self.plate_contact_n_per_mm:g}" if self.plate_contact_n_per_mm > 0 else ""))
 
     # unit helpers ------------------------------------------------------------------
     def u(self, mm: float) -> float:
@@ -124,6 +132,9 @@ COARSE240 = replace(COARSE, solver_iterations=240)
 FLEX = replace(ACCURATE, herb_stem_pieces=2)
 FLEX240 = replace(FLEX, solver_iterations=240)
 FLEX30 = replace(FLEX, solver_iterations=30)
+# Soft plate faces (session 21 probe): a staple leg's bending stiffness at the plates only.
+PLATESOFT = replace(ACCURATE, plate_contact_n_per_mm=1.8)
+PLATESOFT240 = replace(PLATESOFT, solver_iterations=240)
 SI_NAIVE = SimSettings(length_per_mm=0.001, mass_per_g=0.001)
 FAST30 = SimSettings(solver_iterations=30)
 PRESETS = {"fast": FAST, "fast30": FAST30, "medium": MEDIUM, "accurate": ACCURATE,
@@ -133,7 +144,8 @@ PRESETS = {"fast": FAST, "fast30": FAST30, "medium": MEDIUM, "accurate": ACCURAT
            "soft240": SOFT240, "softfine": SOFT_FINE,
            "warm30": WARM30, "warm120": WARM120, "warm30x": WARM30X,
            "coarse": COARSE, "coarse240": COARSE240,
-           "flex": FLEX, "flex240": FLEX240, "flex30": FLEX30}
+           "flex": FLEX, "flex240": FLEX240, "flex30": FLEX30,
+           "platesoft": PLATESOFT, "platesoft240": PLATESOFT240}
 
 
 def pile_settings(st: SimSettings) -> SimSettings:
@@ -142,7 +154,7 @@ def pile_settings(st: SimSettings) -> SimSettings:
     return replace(st, dt_s=FAST.dt_s, solver_iterations=FAST.solver_iterations,
                    settle_dt_s=FAST.settle_dt_s, staple_stiffness_n_per_mm=0.0,
                    staple_damping_ratio=1.0, warm_starting_factor=FAST.warm_starting_factor,
-                   herb_stem_pieces=1)
+                   herb_stem_pieces=1, plate_contact_n_per_mm=0.0)
 
 
 def preset(name: str) -> SimSettings:

@@ -1,3 +1,5 @@
+from dataclasses import replace
+
 import numpy as np
 import pybullet as pb
 import pytest
@@ -243,3 +245,42 @@ def test_tipped_herb_pile_stays_on_the_picking_area():
         assert np.all(pos[:, 2] > 0.0)
         # Emptied from the 180 x 135 return box: a heap, not a layer.
         assert np.percentile(pos[:, 2], 90) > 10.0
+
+
+def _soft_plate_sink_mm(stiffness_n_per_mm: float) -> float:
+    """How far each soft plate face presses into a static 20 mm block under the jaw force."""
+    st = replace(PRESETS["accurate"], plate_contact_n_per_mm=stiffness_n_per_mm)
+    s = SimStation(material("staples", pile_mass_g=0.4), seed=2, settings=st)
+    try:
+        g, _ = _block_between_open_plates(s)
+        g.move_to(0.0, 40.0)
+        s.advance(0.3)
+        return (20.0 - s.aperture_mm()) / 2
+    finally:
+        s.close()
+
+
+def test_soft_plate_faces_press_into_a_strut_as_springs():
+    # A rigid strut stops rigid plates at its width; faces that give like a staple leg
+    # (sim/README.md, "Soft plate faces") close past it, by less the stiffer they are.
+    # Bullet's springs on the multibody plates come out about twice the nominal stiffness per
+    # contact point (measured: 3.4 N/mm per point at 1.8), so only the scaling is asserted.
+    soft, stiff = _soft_plate_sink_mm(0.9), _soft_plate_sink_mm(1.8)
+    assert stiff > 0.5
+    assert soft / stiff == pytest.approx(2.0, abs=0.3)
+
+
+def test_the_station_config_softens_the_plate_faces():
+    from snp_host.config import load_config
+    from snp_sim.devices import sim_station
+
+    cfg = load_config(None, overrides={"gripper.sim_plate_contact_n_per_mm": 1.8})
+    st = sim_station("staples", None, 2, cfg)
+    try:
+        assert st.settings.plate_contact_n_per_mm == 1.8
+        for j in (J_LEFT, J_RIGHT):
+            assert pb.getDynamicsInfo(st.gripper, j, physicsClientId=st.client)[9] > 0   # contact stiffness
+    finally:
+        st.close()
+    with pytest.raises(ValueError, match="sim_plate_contact_n_per_mm"):
+        load_config(None, overrides={"gripper.sim_plate_contact_n_per_mm": -1.0})
