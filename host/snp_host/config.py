@@ -139,6 +139,10 @@ class Limits:
     # better on plastic herbs, s20-learning-herbs-aimlow in docs/results.md).
     closed_loop_first_fraction: float = _f(1.0, lo=0.0, hi=1.0, lo_open=True)
 
+    def clamp_aperture_mm(self, aperture_mm: float) -> float:
+        """The nearest aperture a pick may use."""
+        return min(max(aperture_mm, self.aperture_min_mm), self.aperture_max_mm)
+
 
 @dataclass(frozen=True)
 class Material:

@@ -39,3 +39,10 @@ def test_unknown_section_and_bad_toml(tmp_path):
 def test_unknown_material_lists_known(cfg):
     with pytest.raises(ValueError, match="known: .*staples"):
         cfg.material("gravel")
+
+
+def test_limits_clamp_an_aperture_into_what_a_pick_may_use():
+    lim = load_config(None).limits
+    assert lim.clamp_aperture_mm(lim.aperture_min_mm - 5.0) == lim.aperture_min_mm
+    assert lim.clamp_aperture_mm(lim.aperture_max_mm + 5.0) == lim.aperture_max_mm
+    assert lim.clamp_aperture_mm(40.0) == 40.0

@@ -44,7 +44,7 @@ def _top_up_aperture(cycle: PickCycle, t: _Trial, model: Any, remaining_g: float
     except ValueError as exc:  # OutOfCoverage: below the model's range -> the smallest pick
         lo = getattr(exc, "lo_g", None)
         w = lim.aperture_min_mm if lo is None or remaining_g < lo else lim.aperture_max_mm
-    return min(max(w, lim.aperture_min_mm), lim.aperture_max_mm)
+    return lim.clamp_aperture_mm(w)
 
 
 def _own_picks_aperture(cycle: PickCycle, t: _Trial, remaining_g: float) -> float:
@@ -60,7 +60,7 @@ def _own_picks_aperture(cycle: PickCycle, t: _Trial, remaining_g: float) -> floa
         w = 2.0 * picks[-1].aperture_mm
     else:
         w = remaining_g * sum(a.aperture_mm for a in picks) / held_g
-    return min(max(w, lim.aperture_min_mm), lim.aperture_max_mm)
+    return lim.clamp_aperture_mm(w)
 
 
 def _shake(cycle: PickCycle, here: Pose, low_z: float) -> None:

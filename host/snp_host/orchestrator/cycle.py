@@ -235,7 +235,7 @@ class PickCycle:
                 return
             g_per_mm, n = ratio
             first_g = lim.closed_loop_first_fraction * req.target_g
-            t.aperture_mm = min(max(first_g / g_per_mm, lim.aperture_min_mm), lim.aperture_max_mm)
+            t.aperture_mm = lim.clamp_aperture_mm(first_g / g_per_mm)
             t.aperture_source = (f"closed_loop_ratio ({g_per_mm:.4g} g/mm from {n} learnt picks; "
                                  f"no mass model: {why})")
             return
