@@ -45,7 +45,8 @@ class SimSettings:
     # Plate faces as springs against what they touch (0 = rigid, the default): a staple leg
     # pressed at its tip by a plate bends (1.8 N/mm for a 10 mm leg of 0.5 mm wire), where a
     # rigid one wedged across the gap stops the plates as a strut (sim/README.md, "Soft
-    # plate faces"). Damped critically for one staple against the plate.
+    # plate faces"). Damped critically for one staple against the plate. Bullet's springs on
+    # the multibody plates come out about twice this stiff per contact point (measured there).
     plate_contact_n_per_mm: float = 0.0
 
     def __post_init__(self) -> None:
