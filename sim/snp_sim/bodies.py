@@ -65,6 +65,14 @@ def item_shapes(client: int, item: ItemShape, st: SimSettings,
     return capsule_shapes(client, [(g.a_mm, g.b_mm, g.radius_mm) for g in item.segments], st, rgba)
 
 
+def contact_spring(st: SimSettings, stiffness_n_per_mm: float, mass_g: float,
+                   damping_ratio: float) -> tuple[float, float]:
+    """A spring-damper contact in world units (Bullet turns it into per-contact ERP/CFM):
+    stiffness as force per length, damping that fraction of critical for `mass_g`."""
+    k = st.force(stiffness_n_per_mm) / st.u(1.0)
+    return k, damping_ratio * 2.0 * math.sqrt(k * st.m(mass_g))
+
+
 def create_item(client: int, shapes: tuple[int, int], item: ItemShape, spec: MaterialSpec,
                 st: SimSettings, pos_mm: np.ndarray, quat: np.ndarray) -> int:
     body = pb.createMultiBody(st.m(item.mass_g), shapes[0], shapes[1],
@@ -77,10 +85,7 @@ def create_item(client: int, shapes: tuple[int, int], item: ItemShape, spec: Mat
                       spinningFriction=st.u(spec.rolling_mm),
                       physicsClientId=client)
     if spec.kind == "staple" and st.staple_stiffness_n_per_mm > 0:
-        # A spring-damper contact (Bullet turns it into per-contact ERP/CFM): k in force per
-        # length, damping a fraction of critical for this item's mass.
-        k = st.force(st.staple_stiffness_n_per_mm) / st.u(1.0)
-        c = st.staple_damping_ratio * 2.0 * math.sqrt(k * st.m(item.mass_g))
+        k, c = contact_spring(st, st.staple_stiffness_n_per_mm, item.mass_g, st.staple_damping_ratio)
         pb.changeDynamics(body, -1, contactStiffness=k, contactDamping=c, physicsClientId=client)
     if spec.kind == "herb":
         # Friction anchors hold a resting contact where it is: without them a heap of
@@ -231,8 +236,7 @@ def create_gripper(client: int, geo: GripperGeometry, st: SimSettings) -> int:
         pb.changeDynamics(body, j, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
                           lateralFriction=0.78, maxJointVelocity=v_cap, physicsClientId=client)
     if st.plate_contact_n_per_mm > 0:
-        k = st.force(st.plate_contact_n_per_mm) / st.u(1.0)
-        c = 2.0 * math.sqrt(k * st.m(PLATE_DAMPING_MASS_G))
+        k, c = contact_spring(st, st.plate_contact_n_per_mm, PLATE_DAMPING_MASS_G, 1.0)
         for j in (J_LEFT, J_RIGHT):
             pb.changeDynamics(body, j, contactStiffness=k, contactDamping=c, physicsClientId=client)
     pb.changeDynamics(body, -1, activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING,
