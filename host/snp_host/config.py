@@ -155,6 +155,9 @@ class Material:
     # stiffness EI (sim/README.md, "Flexible stems").
     sim_stem_pieces: int = _f(1, lo=1, hi=8)
     sim_stem_rigidity_n_m2: float = _f(1.19e-4, lo=0.0, hi=1.0, lo_open=True)
+    # Simulator only: the staple wire / stem diameter, when not the material's built-in (the
+    # simulated staples are 1.5 mm wire for stability, thicker than real: sim/README.md).
+    sim_wire_mm: float | None = _f(None, lo=0.3, hi=10.0)
 
 
 @dataclass(frozen=True)

@@ -43,7 +43,7 @@ def _ks(a: list[float], b: list[float]) -> float:
 
 def breakdown(args: argparse.Namespace) -> None:
     base = TrialSpec(material="staples", method=args.method, protrusion_mm=10.0,
-                     aperture_mm=40.0, cache_dir=args.cache_dir)
+                     aperture_mm=40.0, cache_dir=args.cache_dir, config_path=args.config)
     specs = [replace(base, seed=args.seed + k) for k in range(args.trials)]
     rs = run_trials(specs, args.jobs)
     for r in rs:
@@ -90,7 +90,7 @@ def converge(args: argparse.Namespace) -> None:
     staples = args.material == "staples"
     base = TrialSpec(material=args.material, method=args.method,
                      protrusion_mm=10.0 if staples else None, aperture_mm=40.0,
-                     cache_dir=args.cache_dir)
+                     cache_dir=args.cache_dir, config_path=args.config)
     seeds = range(args.seed, args.seed + args.trials)
     ref_name = args.reference
     names = [ref_name, *[p for p in args.presets.split(",") if p and p != ref_name]]
@@ -167,6 +167,7 @@ def main() -> None:
     ap.add_argument("--method", default="snp")
     ap.add_argument("--material", default="staples", help="converge: the material (staples: l = 10)")
     ap.add_argument("--cache-dir", default=None)
+    ap.add_argument("--config", default=None, help="breakdown, converge: station TOML (default: shipped)")
     ap.add_argument("--physics", default="fast", help="preset compared with accurate")
     ap.add_argument("--presets", default="accurate30,accurate240", help="converge: presets to compare")
     ap.add_argument("--reference", default="accurate", help="converge: the preset compared against")

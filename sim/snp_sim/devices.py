@@ -61,6 +61,8 @@ def sim_station(material: str, protrusion_mm: float | None, seed: int, config: A
     # simulated items follow it unless a trial asks for another length.
     spec = make_material(material, mat_cfg.protrusion_mm if protrusion_mm is None else protrusion_mm,
                          pile_mass_g=mat_cfg.pile_mass_g)
+    if mat_cfg.sim_wire_mm is not None:
+        spec = replace(spec, wire_mm=mat_cfg.sim_wire_mm)
     if spec.kind == "herb" and mat_cfg.sim_stem_pieces > 1:
         settings = replace(settings, herb_stem_pieces=mat_cfg.sim_stem_pieces,
                            herb_flexural_rigidity_n_m2=mat_cfg.sim_stem_rigidity_n_m2)

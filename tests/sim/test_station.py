@@ -284,3 +284,27 @@ def test_the_station_config_softens_the_plate_faces():
         st.close()
     with pytest.raises(ValueError, match="sim_plate_contact_n_per_mm"):
         load_config(None, overrides={"gripper.sim_plate_contact_n_per_mm": -1.0})
+
+
+def test_the_station_config_sets_the_staple_wire():
+    from snp_host.config import load_config
+    from snp_sim.devices import sim_station
+
+    masses = {}
+    for wire_mm in (None, 1.0):
+        over = {"materials.staples.pile_mass_g": 8.0}
+        if wire_mm is not None:
+            over["materials.staples.sim_wire_mm"] = wire_mm
+        st = sim_station("staples", None, 2, load_config(None, overrides=over))
+        try:
+            assert st.material.wire_mm == (1.5 if wire_mm is None else wire_mm)
+            masses[wire_mm] = st.item_mass_g.copy()
+        finally:
+            st.close()
+    # Mass goes with the wire's cross-section; the pile's mass stays what was asked for.
+    ratio = masses[1.0].mean() / masses[None].mean()
+    assert ratio == pytest.approx((1.0 / 1.5) ** 2, rel=0.02)
+    for m in masses.values():
+        assert abs(m.sum() - 8.0) < m.max()
+    with pytest.raises(ValueError, match="sim_wire_mm"):
+        load_config(None, overrides={"materials.staples.sim_wire_mm": 0.1})
