@@ -46,3 +46,17 @@ def test_pooled_brown_forsythe_compares_spread_within_strata_not_across_them():
     wider = [(rng.normal(m, 2.0, 30), rng.normal(m, 1, 30)) for m in (0.0, 10.0, 30.0)]
     assert stratified_brown_forsythe(wider).p < 0.001
     assert np.isnan(stratified_brown_forsythe([(np.ones(2), np.ones(2))]).p)
+
+
+def test_relative_brown_forsythe_compares_spread_relative_to_size():
+    rng = np.random.default_rng(5)
+    # The same coefficient of variation (0.3) at means 1 and 3: the absolute test sees the
+    # larger group's spread, the relative one finds nothing.
+    same_cv = [(rng.normal(1.0 * m, 0.3 * m, 40), rng.normal(3.0 * m, 0.9 * m, 40)) for m in (1.0, 2.0)]
+    assert stratified_brown_forsythe(same_cv).p < 0.001
+    assert stratified_brown_forsythe(same_cv, relative=True).p > 0.05
+    # CV 0.5 against 0.2 at the same mean: found either way.
+    wider = [(rng.normal(m, 0.5 * m, 40), rng.normal(m, 0.2 * m, 40)) for m in (2.0, 4.0)]
+    assert stratified_brown_forsythe(wider, relative=True).p < 0.001
+    # A cell whose median is zero has no relative spread.
+    assert np.isnan(stratified_brown_forsythe([(np.zeros(5), np.ones(5))], relative=True).p)

@@ -82,6 +82,10 @@ def _sd(x: np.ndarray) -> float:
     return float(x.std(ddof=1)) if len(x) > 1 else float("nan")
 
 
+def _cv(x: np.ndarray) -> float:
+    return _sd(x) / float(x.mean()) if len(x) > 1 and x.mean() > 0 else float("nan")
+
+
 def scale_disagreements(recs: list[TrialRecord], tol_g: float = 0.3) -> str:
     """Simulated runs: trials whose tray reading differs from the simulator's true tray mass."""
     sim = [r for r in recs if r.picked_g is not None and "sim" in r.extra]
@@ -223,21 +227,30 @@ def analyse_h2(recs: list[TrialRecord], out: Path) -> Analysis:
     ls = sorted({k[0] for k in g})
     t = Table("H2: picked-mass s.d. (g), staples, w = 40 mm",
               ["l (mm)", "FP mean ± s.d.", "SnP mean ± s.d.", "FP s.d.", "SnP s.d.", "paper FP", "paper SnP",
-               "Brown-Forsythe p", "n"])
+               "Brown-Forsythe p", "FP CV", "SnP CV", "n"])
     summary: dict[str, Any] = {"cells": {}}
     for lv in ls:
         a, b = _mass(g.get((lv, "fp"), [])), _mass(g.get((lv, "snp"), []))
         bf = brown_forsythe(a, b)
         pf, ps = PAPER_H2_SD.get(float(lv), (float("nan"), float("nan")))
+        cf, cs = _cv(a), _cv(b)
         t.rows.append([f"{lv:g}", mean_sd(a), mean_sd(b), f"{_sd(a):.3f}", f"{_sd(b):.3f}", f"{pf:.3f}",
-                       f"{ps:.3f}", f"{bf.p:.3g}", f"{len(a)}/{len(b)}"])
-        summary["cells"][lv] = {"fp_sd": _sd(a), "snp_sd": _sd(b), "bf_p": bf.p, "bf_F": bf.statistic}
-    pooled = stratified_brown_forsythe([(_mass(g.get((lv, "fp"), [])), _mass(g.get((lv, "snp"), [])))
-                                        for lv in ls])
+                       f"{ps:.3f}", f"{bf.p:.3g}", f"{cf:.2f}", f"{cs:.2f}", f"{len(a)}/{len(b)}"])
+        summary["cells"][lv] = {"fp_sd": _sd(a), "snp_sd": _sd(b), "bf_p": bf.p, "bf_F": bf.statistic,
+                                "fp_cv": cf, "snp_cv": cs}
+    strata = [(_mass(g.get((lv, "fp"), [])), _mass(g.get((lv, "snp"), []))) for lv in ls]
+    pooled = stratified_brown_forsythe(strata)
     below = sum(summary["cells"][lv]["snp_sd"] < summary["cells"][lv]["fp_sd"] for lv in ls)
     t.notes.append(f"SnP s.d. below FP's at {below} of {len(ls)} lengths; pooled over lengths "
                    f"(deviations from each cell's median): {pooled.fmt()}")
     summary["pooled_bf_p"] = pooled.p
+    # The s.d. of a bigger pick is bigger: when SnP and FP lift different means, spread
+    # relative to size (CV) is the fairer comparison (not the paper's test).
+    rel = stratified_brown_forsythe(strata, relative=True)
+    cv_below = sum(summary["cells"][lv]["snp_cv"] < summary["cells"][lv]["fp_cv"] for lv in ls)
+    t.notes.append(f"SnP CV (s.d. / mean) below FP's at {cv_below} of {len(ls)} lengths; pooled "
+                   f"(deviations over each cell's median, Schultz 1985): {rel.fmt()}")
+    summary["pooled_rel_bf_p"] = rel.p
     t.notes.append(f"failed trials: {_failures(recs)}")
     t.notes.extend(_held_notes(recs))
     plt = _plt()

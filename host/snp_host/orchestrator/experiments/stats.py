@@ -86,17 +86,29 @@ def brown_forsythe(*groups: np.ndarray) -> TestResult:
     return _anova("Brown-Forsythe F", [np.abs(g - np.median(g)) for g in gs])
 
 
-def stratified_brown_forsythe(strata: list[tuple[np.ndarray, ...]]) -> TestResult:
+def stratified_brown_forsythe(strata: list[tuple[np.ndarray, ...]],
+                              relative: bool = False) -> TestResult:
     """Brown-Forsythe pooled over strata (e.g. leg lengths): each cell's absolute deviations
     from its own median, pooled per group across strata, then the one-way ANOVA. Spread is
-    compared within each stratum, so strata with different means do not inflate it."""
+    compared within each stratum, so strata with different means do not inflate it.
+
+    `relative`: deviations divided by the cell's median (Schultz 1985, Levene's test for
+    relative variation), so it compares spread relative to size, like the coefficient of
+    variation; needs every cell's median above zero."""
     cells = [[np.asarray(g, dtype=float) for g in st] for st in strata]
     cells = [st for st in cells if len(st) >= 2 and all(len(g) >= 3 for g in st)]
+    name = "pooled relative Brown-Forsythe F" if relative else "pooled Brown-Forsythe F"
     if not cells or len({len(st) for st in cells}) != 1:
-        return TestResult("pooled Brown-Forsythe F", math.nan, math.nan)
+        return TestResult(name, math.nan, math.nan)
+    if relative and any(np.median(g) <= 0 for st in cells for g in st):
+        return TestResult(name, math.nan, math.nan)
     k = len(cells[0])
-    z = [np.concatenate([np.abs(st[i] - np.median(st[i])) for st in cells]) for i in range(k)]
-    return _anova("pooled Brown-Forsythe F", z)
+
+    def dev(g: np.ndarray) -> np.ndarray:
+        m = np.median(g)
+        return np.abs(g - m) / m if relative else np.abs(g - m)
+
+    return _anova(name, [np.concatenate([dev(st[i]) for st in cells]) for i in range(k)])
 
 
 def _anova(name: str, z: list[np.ndarray]) -> TestResult:
