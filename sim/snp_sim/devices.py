@@ -14,7 +14,7 @@ from snp_sim.camera import sim_camera
 from snp_sim.gripper import SimGripper
 from snp_sim.materials import material as make_material
 from snp_sim.scale import SimScale
-from snp_sim.settings import ACCURATE, SimSettings
+from snp_sim.settings import ACCURATE, SERVO_SPEED_FILTER_S, SimSettings
 from snp_sim.station import Layout, SimStation
 from snp_sim.vibrator import SimVibrator
 
@@ -68,7 +68,10 @@ def sim_station(material: str, protrusion_mm: float | None, seed: int, config: A
                            herb_flexural_rigidity_n_m2=mat_cfg.sim_stem_rigidity_n_m2)
     g = config.gripper
     if g.sim_plate_contact_n_per_mm > 0:
-        settings = replace(settings, plate_contact_n_per_mm=g.sim_plate_contact_n_per_mm)
+        # Against a spring the servo needs the motor's filtered speed, or the stalled plates
+        # chatter at half the grip (sim/README.md, "Soft plate faces").
+        settings = replace(settings, plate_contact_n_per_mm=g.sim_plate_contact_n_per_mm,
+                           servo_speed_filter_s=settings.servo_speed_filter_s or SERVO_SPEED_FILTER_S)
     geo = GripperGeometry(plate_width_mm=g.plate_width_mm, plate_thickness_mm=g.plate_thickness_mm,
                           max_aperture_mm=g.max_aperture_mm)
     return SimStation(spec, seed=seed, settings=settings, layout=Layout.from_config(config),

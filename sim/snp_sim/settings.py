@@ -48,6 +48,12 @@ class SimSettings:
     # plate faces"). Damped critically for one staple against the plate. Bullet's springs on
     # the multibody plates come out about twice this stiff per contact point (measured there).
     plate_contact_n_per_mm: float = 0.0
+    # Time constant of the plate speed the servo's torque-speed line sees (0 = the plate's
+    # instantaneous speed, every figure before session 22). Stalled against a spring (soft
+    # plate faces) the instantaneous speed flips sign every step and the line halves the
+    # servo's mean force; a motor's speed cannot flip like that (sim/README.md, "Soft plate
+    # faces").
+    servo_speed_filter_s: float = 0.0
 
     def __post_init__(self) -> None:
         if not 1e-5 <= self.dt_s <= 0.02:
@@ -64,6 +70,8 @@ class SimSettings:
             raise ValueError("herb flexural rigidity must be > 0 and its damping ratio >= 0")
         if self.plate_contact_n_per_mm < 0:
             raise ValueError(f"plate_contact_n_per_mm must be >= 0, got {self.plate_contact_n_per_mm}")
+        if not 0.0 <= self.servo_speed_filter_s <= 0.1:
+            raise ValueError(f"servo_speed_filter_s must be in [0, 0.1], got {self.servo_speed_filter_s}")
         if not 0.0 <= self.warm_starting_factor <= 1.0:
             raise ValueError(f"warm_starting_factor must be in [0, 1], got {self.warm_starting_factor}")
 
@@ -76,7 +84,8 @@ class SimSettings:
                 + (f"-w{self.warm_starting_factor:g}" if self.warm_starting_factor != 0.1 else "")
                 + (f"-stem{self.herb_stem_pieces}-EI{self.herb_flexural_rigidity_n_m2:g}"
                    f"-zs{self.herb_bending_damping_ratio:g}" if self.herb_stem_pieces > 1 else "")
-                + (f"-pk{self.plate_contact_n_per_mm:g}" if self.plate_contact_n_per_mm > 0 else ""))
+                + (f"-pk{self.plate_contact_n_per_mm:g}" if self.plate_contact_n_per_mm > 0 else "")
+                + (f"-vf{self.servo_speed_filter_s:g}" if self.servo_speed_filter_s > 0 else ""))
 
     # unit helpers ------------------------------------------------------------------
     def u(self, mm: float) -> float:
@@ -133,9 +142,13 @@ COARSE240 = replace(COARSE, solver_iterations=240)
 FLEX = replace(ACCURATE, herb_stem_pieces=2)
 FLEX240 = replace(FLEX, solver_iterations=240)
 FLEX30 = replace(FLEX, solver_iterations=30)
-# Soft plate faces (session 21 probe): a staple leg's bending stiffness at the plates only.
-PLATESOFT = replace(ACCURATE, plate_contact_n_per_mm=1.8)
+# Soft plate faces: a staple leg's bending stiffness at the plates only, with the servo's
+# speed filtered (session 22); session 21 ran them unfiltered, with the plates chattering.
+SERVO_SPEED_FILTER_S = 0.005
+PLATESOFT = replace(ACCURATE, plate_contact_n_per_mm=1.8, servo_speed_filter_s=SERVO_SPEED_FILTER_S)
 PLATESOFT240 = replace(PLATESOFT, solver_iterations=240)
+PLATESOFT_S21 = replace(PLATESOFT, servo_speed_filter_s=0.0)
+PLATESOFT240_S21 = replace(PLATESOFT240, servo_speed_filter_s=0.0)
 SI_NAIVE = SimSettings(length_per_mm=0.001, mass_per_g=0.001)
 FAST30 = SimSettings(solver_iterations=30)
 PRESETS = {"fast": FAST, "fast30": FAST30, "medium": MEDIUM, "accurate": ACCURATE,
@@ -146,7 +159,8 @@ PRESETS = {"fast": FAST, "fast30": FAST30, "medium": MEDIUM, "accurate": ACCURAT
            "warm30": WARM30, "warm120": WARM120, "warm30x": WARM30X,
            "coarse": COARSE, "coarse240": COARSE240,
            "flex": FLEX, "flex240": FLEX240, "flex30": FLEX30,
-           "platesoft": PLATESOFT, "platesoft240": PLATESOFT240}
+           "platesoft": PLATESOFT, "platesoft240": PLATESOFT240,
+           "platesoft-s21": PLATESOFT_S21, "platesoft240-s21": PLATESOFT240_S21}
 
 
 def pile_settings(st: SimSettings) -> SimSettings:
@@ -155,7 +169,7 @@ def pile_settings(st: SimSettings) -> SimSettings:
     return replace(st, dt_s=FAST.dt_s, solver_iterations=FAST.solver_iterations,
                    settle_dt_s=FAST.settle_dt_s, staple_stiffness_n_per_mm=0.0,
                    staple_damping_ratio=1.0, warm_starting_factor=FAST.warm_starting_factor,
-                   herb_stem_pieces=1, plate_contact_n_per_mm=0.0)
+                   herb_stem_pieces=1, plate_contact_n_per_mm=0.0, servo_speed_filter_s=0.0)
 
 
 def preset(name: str) -> SimSettings:

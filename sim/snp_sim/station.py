@@ -98,6 +98,7 @@ class _Servo:
     alpha_target_deg: float
     alpha_cmd_deg: float
     speed_deg_s: float
+    plate_speed_m_s: list[float] = field(default_factory=lambda: [0.0, 0.0])  # as the motor sees it
 
 
 @dataclass
@@ -543,15 +544,21 @@ class SimStation:
         kd = 0.6 * m_kg * 240.0              # N s/m
         v_max = self.linkage.aperture_rate_mm_per_deg(s.alpha_cmd_deg) * self.linkage.speed_deg_s / 2e3
         js = pb.getJointStates(self.gripper, [J_LEFT, J_RIGHT], physicsClientId=self.client)
+        tau = st.servo_speed_filter_s
         forces = []
-        for q, v, *_ in js:
+        for i, (q, v, *_) in enumerate(js):
             e_m = (half_mm - st.mm(q)) * 1e-3
             v_m = st.mm(v) * 1e-3
+            if tau > 0:
+                s.plate_speed_m_s[i] += min(1.0, dt / tau) * (v_m - s.plate_speed_m_s[i])
+                v_line = s.plate_speed_m_s[i]
+            else:
+                v_line = v_m
             # Beyond a 1.5 mm lag the servo saturates towards its stall force (held material).
             sat = f_max * min(1.0, max(0.0, (abs(e_m) - 1.5e-3) / 3e-3))
             f = kp * e_m - kd * v_m + math.copysign(sat, e_m)
-            if f * v_m > 0:                   # torque-speed line of a DC servo
-                f = math.copysign(min(abs(f), f_max * max(0.0, 1 - abs(v_m) / v_max)), f)
+            if f * v_line > 0:                # torque-speed line of a DC servo
+                f = math.copysign(min(abs(f), f_max * max(0.0, 1 - abs(v_line) / v_max)), f)
             forces.append(st.force(max(-f_max, min(f_max, f))))
         pb.setJointMotorControlArray(self.gripper, [J_LEFT, J_RIGHT], pb.TORQUE_CONTROL,
                                      forces=forces, physicsClientId=self.client)

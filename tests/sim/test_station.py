@@ -3,14 +3,16 @@ from dataclasses import replace
 import numpy as np
 import pybullet as pb
 import pytest
+from snp_host.config import load_config
 from snp_host.interfaces import Pose, pixel_to_station_mm, station_to_pixel
 from snp_sim.arm import SimArm
 from snp_sim.bodies import J_LEFT, J_RIGHT
-from snp_sim.camera import D435_640x480, SimCamera, d435_like
+from snp_sim.camera import D435_640x480, SimCamera, d435_like, sim_camera
+from snp_sim.devices import sim_station
 from snp_sim.gripper import SimGripper
 from snp_sim.materials import material
 from snp_sim.scale import SimScale
-from snp_sim.settings import FAST, PRESETS
+from snp_sim.settings import FAST, PRESETS, SERVO_SPEED_FILTER_S
 from snp_sim.station import SimStation
 
 
@@ -214,9 +216,6 @@ def test_depth_converts_back_to_the_height_of_a_known_box(known_box, size_px):
 
 
 def test_depth_noise_from_the_config_keeps_the_box_height_and_makes_holes_at_its_edges(known_box):
-    from snp_host.config import load_config
-    from snp_sim.camera import sim_camera
-
     s = known_box
     clean = sim_camera(s, load_config().camera).capture()
     noisy = sim_camera(s, load_config(overrides={"camera.sim_depth_noise": True}).camera,
@@ -247,37 +246,52 @@ def test_tipped_herb_pile_stays_on_the_picking_area():
         assert np.percentile(pos[:, 2], 90) > 10.0
 
 
-def _soft_plate_sink_mm(stiffness_n_per_mm: float) -> float:
-    """How far each soft plate face presses into a static 20 mm block under the jaw force."""
-    st = replace(PRESETS["accurate"], plate_contact_n_per_mm=stiffness_n_per_mm)
+def _soft_plate_squeeze(stiffness_n_per_mm: float, filter_s: float) -> tuple[float, float, float]:
+    """Soft plate faces squeezing a static 20 mm block: (sink per face mm, mean force on
+    the left face N, rms plate speed mm/s) over 0.2 s after the close has stalled."""
+    st = replace(PRESETS["accurate"], plate_contact_n_per_mm=stiffness_n_per_mm,
+                 servo_speed_filter_s=filter_s)
     s = SimStation(material("staples", pile_mass_g=0.4), seed=2, settings=st)
     try:
         g, _ = _block_between_open_plates(s)
         g.move_to(0.0, 40.0)
         s.advance(0.3)
-        return (20.0 - s.aperture_mm()) / 2
+        force_n, speed = [], []
+        for _ in range(200):
+            s.step(1)
+            cps = pb.getContactPoints(bodyA=s.gripper, linkIndexA=J_LEFT, physicsClientId=s.client)
+            force_n.append(sum(cp[9] for cp in cps) / s.settings.force(1.0))
+            speed.append(s.settings.mm(pb.getJointState(s.gripper, J_LEFT, physicsClientId=s.client)[1]))
+        return ((20.0 - s.aperture_mm()) / 2, float(np.mean(force_n)),
+                float(np.sqrt(np.mean(np.square(speed)))))
     finally:
         s.close()
 
 
 def test_soft_plate_faces_press_into_a_strut_as_springs():
     # A rigid strut stops rigid plates at its width; faces that give like a staple leg
-    # (sim/README.md, "Soft plate faces") close past it, by less the stiffer they are.
-    # Bullet's springs on the multibody plates come out about twice the nominal stiffness per
-    # contact point (measured: 3.4 N/mm per point at 1.8), so only the scaling is asserted.
-    soft, stiff = _soft_plate_sink_mm(0.9), _soft_plate_sink_mm(1.8)
-    assert stiff > 0.5
-    assert soft / stiff == pytest.approx(2.0, abs=0.3)
+    # (sim/README.md, "Soft plate faces") close past it, by less the stiffer they are: the
+    # jaw's stall force over four contact points of the set stiffness each.
+    jaw_n = 15.76
+    for k in (0.9, 1.8):
+        sink_mm, force_n, speed_mm_s = _soft_plate_squeeze(k, SERVO_SPEED_FILTER_S)
+        assert force_n == pytest.approx(jaw_n, rel=0.02) and speed_mm_s < 1.0
+        assert sink_mm == pytest.approx(jaw_n / (4 * k), rel=0.05)
+
+
+def test_the_servo_s_instantaneous_speed_chatters_against_a_soft_face():
+    # Why soft faces come with the filtered speed: unfiltered, the stalled plate's speed
+    # flips every step and the torque-speed line gives half the jaw's force on average.
+    _, force_n, speed_mm_s = _soft_plate_squeeze(1.8, 0.0)
+    assert speed_mm_s > 50.0 and force_n < 0.7 * 15.76
 
 
 def test_the_station_config_softens_the_plate_faces():
-    from snp_host.config import load_config
-    from snp_sim.devices import sim_station
-
     cfg = load_config(None, overrides={"gripper.sim_plate_contact_n_per_mm": 1.8})
     st = sim_station("staples", None, 2, cfg)
     try:
         assert st.settings.plate_contact_n_per_mm == 1.8
+        assert st.settings.servo_speed_filter_s == SERVO_SPEED_FILTER_S
         for j in (J_LEFT, J_RIGHT):
             assert pb.getDynamicsInfo(st.gripper, j, physicsClientId=st.client)[9] > 0   # contact stiffness
     finally:
@@ -287,9 +301,6 @@ def test_the_station_config_softens_the_plate_faces():
 
 
 def test_the_station_config_sets_the_staple_wire():
-    from snp_host.config import load_config
-    from snp_sim.devices import sim_station
-
     masses = {}
     for wire_mm in (None, 1.0):
         over = {"materials.staples.pile_mass_g": 8.0}
