@@ -45,8 +45,8 @@ class SimSettings:
     # Plate faces as springs against what they touch (0 = rigid, the default): a staple leg
     # pressed at its tip by a plate bends (1.8 N/mm for a 10 mm leg of 0.5 mm wire), where a
     # rigid one wedged across the gap stops the plates as a strut (sim/README.md, "Soft
-    # plate faces"). Damped critically for one staple against the plate. Bullet's springs on
-    # the multibody plates come out about twice this stiff per contact point (measured there).
+    # plate faces"). Damped critically for one staple against the plate. The stiffness is per
+    # contact point (a face squeezing a block has four).
     plate_contact_n_per_mm: float = 0.0
     # Time constant of the plate speed the servo's torque-speed line sees (0 = the plate's
     # instantaneous speed, every figure before session 22). Stalled against a spring (soft
