@@ -59,9 +59,12 @@ def insertion_mm(cfg: StationConfig, material: str) -> float:
 
 def fixed_point_plan(frame: DepthFrame, cfg: StationConfig, pile: str, material: str) -> PlanSummary:
     """FP: the pile's fixed centre (container or picking area centre), yaw 90, no spread."""
+    from snp_host.planner.scene import pile_top_mm
+
     hm = _heights(frame, cfg, pile)
-    top = float(hm.height_mm[hm.valid].max()) if hm.valid.any() else 0.0
-    top = max(top, 0.0)
+    # The planner's robust top, so an insertion depth means the same for FP as for GI and
+    # SnP (the raw maximum is a single-pixel spike as often as the pile: session 22).
+    top = max(pile_top_mm(hm), 0.0)
     ins = insertion_mm(cfg, material)
     tip = max(top - ins if ins > 0 else 0.0, cfg.planner.min_tip_z_mm)
     (cx, cy), _ = pile_region(cfg, pile)
