@@ -246,9 +246,10 @@ def test_tipped_herb_pile_stays_on_the_picking_area():
         assert np.percentile(pos[:, 2], 90) > 10.0
 
 
-def _soft_plate_squeeze(stiffness_n_per_mm: float, filter_s: float) -> tuple[float, float, float]:
+def _soft_plate_squeeze(stiffness_n_per_mm: float, filter_s: float) -> tuple[float, float, float, float]:
     """Soft plate faces squeezing a static 20 mm block: (sink per face mm, mean force on
-    the left face N, rms plate speed mm/s) over 0.2 s after the close has stalled."""
+    the left face N, rms plate speed mm/s, the servo's stall force N) over 0.2 s after the
+    close has stalled."""
     st = replace(PRESETS["accurate"], plate_contact_n_per_mm=stiffness_n_per_mm,
                  servo_speed_filter_s=filter_s)
     s = SimStation(material("staples", pile_mass_g=0.4), seed=2, settings=st)
@@ -259,11 +260,11 @@ def _soft_plate_squeeze(stiffness_n_per_mm: float, filter_s: float) -> tuple[flo
         force_n, speed = [], []
         for _ in range(200):
             s.step(1)
-            cps = pb.getContactPoints(bodyA=s.gripper, linkIndexA=J_LEFT, physicsClientId=s.client)
-            force_n.append(sum(cp[9] for cp in cps) / s.settings.force(1.0))
+            force_n.append(_plate_normal_force_n(s, J_LEFT))
             speed.append(s.settings.mm(pb.getJointState(s.gripper, J_LEFT, physicsClientId=s.client)[1]))
+        jaw_n = s.linkage.jaw_force_n(s.servo_state().alpha_cmd_deg)
         return ((20.0 - s.aperture_mm()) / 2, float(np.mean(force_n)),
-                float(np.sqrt(np.mean(np.square(speed)))))
+                float(np.sqrt(np.mean(np.square(speed)))), jaw_n)
     finally:
         s.close()
 
@@ -272,9 +273,8 @@ def test_soft_plate_faces_press_into_a_strut_as_springs():
     # A rigid strut stops rigid plates at its width; faces that give like a staple leg
     # (sim/README.md, "Soft plate faces") close past it, by less the stiffer they are: the
     # jaw's stall force over four contact points of the set stiffness each.
-    jaw_n = 15.76
     for k in (0.9, 1.8):
-        sink_mm, force_n, speed_mm_s = _soft_plate_squeeze(k, SERVO_SPEED_FILTER_S)
+        sink_mm, force_n, speed_mm_s, jaw_n = _soft_plate_squeeze(k, SERVO_SPEED_FILTER_S)
         assert force_n == pytest.approx(jaw_n, rel=0.02) and speed_mm_s < 1.0
         assert sink_mm == pytest.approx(jaw_n / (4 * k), rel=0.05)
 
@@ -282,8 +282,8 @@ def test_soft_plate_faces_press_into_a_strut_as_springs():
 def test_the_servo_s_instantaneous_speed_chatters_against_a_soft_face():
     # Why soft faces come with the filtered speed: unfiltered, the stalled plate's speed
     # flips every step and the torque-speed line gives half the jaw's force on average.
-    _, force_n, speed_mm_s = _soft_plate_squeeze(1.8, 0.0)
-    assert speed_mm_s > 50.0 and force_n < 0.7 * 15.76
+    _, force_n, speed_mm_s, jaw_n = _soft_plate_squeeze(1.8, 0.0)
+    assert speed_mm_s > 50.0 and force_n < 0.7 * jaw_n
 
 
 def test_the_station_config_softens_the_plate_faces():
